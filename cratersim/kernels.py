@@ -1,0 +1,1020 @@
+"""Numba kernels: cell binning + Verlet lists, the one pair loop, walls, large bodies, integration.
+
+The whole time loop runs in compiled code (`advance`): no Python per step.  Every parallel
+loop writes only to slots it owns (its particle, its pair), and every float sum whose order
+could depend on the thread count is done serially, so results are bitwise independent of
+the number of threads.
+
+Conventions
+-----------
+* Particles are kept sorted by cell at every list rebuild (spatial sorting); `pid` follows.
+* Half Verlet list in CSR form: row i holds j > i with |x_j - x_i| < r_i + r_j + skin.
+  A transposed index (trs, trk) lets the gather pass add the reaction to j without races.
+* Pair history hist[k] = tangential displacement of j relative to i at the contact,
+  integrated over the contact (model.md sec. 2); carried across rebuilds and re-sorting by
+  matching the pair through the sort permutation (the pair key is the two particle ids).
+* Walls: up to 6 axis planes (x-,x+,y-,y+,z-,z+), history per particle and wall.
+* Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
+
+Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
+6 unused, 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
+after LIST_FULL / CAND_FULL.
+Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
+7..9 box lengths, 10 max overlap fraction, 11 max displacement since build (updated).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+JIT = dict(cache=True, fastmath=False, error_model="numpy")
+
+# status codes returned by advance
+OK = 0
+LIST_FULL = 1
+CAND_FULL = 2
+BAD_VALUE = 3
+OVERLAP = 4
+
+# wall planes: index -> (axis, side) ; side 0: plane at 0 with normal +axis; side 1: plane at L, normal -axis
+
+
+@njit(inline="always", **JIT)
+def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, mu, dt, h, k, tangent):
+    """Hertz spring-dashpot + Coulomb slider for one contact (model.md eqs. 1-8).
+
+    n points from i to j, dn > 0 the overlap, v the contact-point velocity of j relative
+    to i.  Returns the force on i, the energy dissipated in the normal and tangential
+    parts this step, and updates the history row h[k] in place.
+    """
+    sq = math.sqrt(reff * dn)
+    kn = 4.0 / 3.0 * est * sq
+    fel = kn * dn
+    vdot = vx * nx + vy * ny + vz * nz
+    vn = -vdot  # closing speed (> 0 approaching)
+    fn = fel + alpha * math.sqrt(meff * kn) * vn
+    if fn < 0.0:
+        fn = 0.0  # no attraction at the end of a contact
+    dis_n = (fn - fel) * vn * dt
+    fx = -fn * nx
+    fy = -fn * ny
+    fz = -fn * nz
+    dis_t = 0.0
+    if tangent:
+        tx = vx - vdot * nx
+        ty = vy - vdot * ny
+        tz = vz - vdot * nz
+        hx = h[k, 0]
+        hy = h[k, 1]
+        hz = h[k, 2]
+        # keep the spring in the current tangent plane, with its length
+        hm2 = hx * hx + hy * hy + hz * hz
+        if hm2 > 0.0:
+            hn = hx * nx + hy * ny + hz * nz
+            hx -= hn * nx
+            hy -= hn * ny
+            hz -= hn * nz
+            hp2 = hx * hx + hy * hy + hz * hz
+            if hp2 > 0.0:
+                sc = math.sqrt(hm2 / hp2)
+                hx *= sc
+                hy *= sc
+                hz *= sc
+        old2 = hx * hx + hy * hy + hz * hz
+        hx += tx * dt
+        hy += ty * dt
+        hz += tz * dt
+        ks = ktr * kn
+        sx = ks * hx
+        sy = ks * hy
+        sz = ks * hz
+        s2 = sx * sx + sy * sy + sz * sz
+        cap = mu * fel
+        if s2 > cap * cap:
+            # sliding: the elastic part is capped at mu * elastic normal force; no dashpot
+            if s2 > 0.0:
+                sc = cap / math.sqrt(s2)
+            else:
+                sc = 0.0
+            hx *= sc
+            hy *= sc
+            hz *= sc
+            gx = ks * hx
+            gy = ks * hy
+            gz = ks * hz
+        else:
+            eta = alpha * math.sqrt(meff * ks)
+            gx = sx + eta * tx
+            gy = sy + eta * ty
+            gz = sz + eta * tz
+        h[k, 0] = hx
+        h[k, 1] = hy
+        h[k, 2] = hz
+        new2 = hx * hx + hy * hy + hz * hz
+        dis_t = (gx * tx + gy * ty + gz * tz) * dt - 0.5 * ks * (new2 - old2)
+        fx += gx
+        fy += gy
+        fz += gz
+        return fx, fy, fz, gx, gy, gz, dis_n, dis_t
+    return fx, fy, fz, 0.0, 0.0, 0.0, dis_n, dis_t
+
+
+# ----------------------------------------------------------------------------------------
+# binning and lists
+
+@njit(**JIT)
+def _cell_of(x, y, z, ox, oy, oz, cs, nx, ny, nz):
+    cx = int(math.floor((x - ox) / cs))
+    cy = int(math.floor((y - oy) / cs))
+    cz = int(math.floor((z - oz) / cs))
+    cx = min(max(cx, 0), nx - 1)
+    cy = min(max(cy, 0), ny - 1)
+    cz = min(max(cz, 0), nz - 1)
+    return cx + nx * (cy + ny * cz)
+
+
+@njit(**JIT)
+def bin_particles(pos, fp_, ip, cellid, cell_start, order):
+    """Counting sort of particles by cell.  order[a] = old index of the a-th particle."""
+    n = pos.shape[0]
+    nx, ny, nz = ip[0], ip[1], ip[2]
+    ox, oy, oz, cs = fp_[4], fp_[5], fp_[6], fp_[3]
+    ncell = nx * ny * nz
+    for c in range(ncell + 1):
+        cell_start[c] = 0
+    for i in range(n):
+        c = _cell_of(pos[i, 0], pos[i, 1], pos[i, 2], ox, oy, oz, cs, nx, ny, nz)
+        cellid[i] = c
+        cell_start[c + 1] += 1
+    for c in range(ncell):
+        cell_start[c + 1] += cell_start[c]
+    # stable fill: order within a cell follows the current index
+    fill = cell_start[:ncell].copy()
+    for i in range(n):
+        c = cellid[i]
+        order[fill[c]] = i
+        fill[c] += 1
+
+
+@njit(parallel=True, **JIT)
+def count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts):
+    """counts[a] = number of b > a (sorted indices) within r_a + r_b + skin."""
+    n = pos.shape[0]
+    nx, ny, nz = ip[0], ip[1], ip[2]
+    skin = fp_[2]
+    for a in prange(n):
+        i = order[a]
+        c = cellid[i]
+        cz = c // (nx * ny)
+        cy = (c // nx) % ny
+        cx = c % nx
+        cnt = 0
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        ri = rad[i]
+        for dz in range(-1, 2):
+            z2 = cz + dz
+            if z2 < 0 or z2 >= nz:
+                continue
+            for dy in range(-1, 2):
+                y2 = cy + dy
+                if y2 < 0 or y2 >= ny:
+                    continue
+                for dx in range(-1, 2):
+                    x2 = cx + dx
+                    if x2 < 0 or x2 >= nx:
+                        continue
+                    c2 = x2 + nx * (y2 + ny * z2)
+                    for b in range(max(cell_start[c2], a + 1), cell_start[c2 + 1]):
+                        j = order[b]
+                        ddx = pos[j, 0] - xi
+                        ddy = pos[j, 1] - yi
+                        ddz = pos[j, 2] - zi
+                        rc = ri + rad[j] + skin
+                        if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
+                            cnt += 1
+        counts[a] = cnt
+
+
+@njit(parallel=True, **JIT)
+def fill_pairs(pos, rad, cellid, cell_start, fp_, ip, nstart, nj):
+    """Fill the CSR rows of already sorted particles (order = identity)."""
+    n = pos.shape[0]
+    nx, ny, nz = ip[0], ip[1], ip[2]
+    skin = fp_[2]
+    for i in prange(n):
+        c = cellid[i]
+        cz = c // (nx * ny)
+        cy = (c // nx) % ny
+        cx = c % nx
+        w = nstart[i]
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        ri = rad[i]
+        for dz in range(-1, 2):
+            z2 = cz + dz
+            if z2 < 0 or z2 >= nz:
+                continue
+            for dy in range(-1, 2):
+                y2 = cy + dy
+                if y2 < 0 or y2 >= ny:
+                    continue
+                for dx in range(-1, 2):
+                    x2 = cx + dx
+                    if x2 < 0 or x2 >= nx:
+                        continue
+                    c2 = x2 + nx * (y2 + ny * z2)
+                    for j in range(max(cell_start[c2], i + 1), cell_start[c2 + 1]):
+                        ddx = pos[j, 0] - xi
+                        ddy = pos[j, 1] - yi
+                        ddz = pos[j, 2] - zi
+                        rc = ri + rad[j] + skin
+                        if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
+                            nj[w] = j
+                            w += 1
+
+
+@njit(parallel=True, **JIT)
+def _permute_vec(a, order, tmp):
+    n = a.shape[0]
+    for i in prange(n):
+        for d in range(a.shape[1]):
+            tmp[i, d] = a[order[i], d]
+    for i in prange(n):
+        for d in range(a.shape[1]):
+            a[i, d] = tmp[i, d]
+
+
+@njit(parallel=True, **JIT)
+def _permute_sca(a, order, tmp):
+    n = a.shape[0]
+    for i in prange(n):
+        tmp[i, 0] = a[order[i]]
+    for i in prange(n):
+        a[i] = tmp[i, 0]
+
+
+@njit(parallel=True, **JIT)
+def _permute_int(a, order, itmp):
+    n = a.shape[0]
+    for i in prange(n):
+        itmp[i] = a[order[i]]
+    for i in prange(n):
+        a[i] = itmp[i]
+
+
+@njit(parallel=True, **JIT)
+def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
+    """New pair (a, b) takes the history of the same particles' pair in the old list."""
+    for a in prange(n):
+        oa = order[a]
+        for k in range(nstart[a], nstart[a + 1]):
+            ob = order[nj[k]]
+            if oa < ob:
+                lo = oa
+                hi = ob
+                sgn = 1.0
+            else:
+                lo = ob
+                hi = oa
+                sgn = -1.0
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+            for q in range(old_start[lo], old_start[lo + 1]):
+                if old_j[q] == hi:
+                    hist[k, 0] = sgn * old_hist[q, 0]
+                    hist[k, 1] = sgn * old_hist[q, 1]
+                    hist[k, 2] = sgn * old_hist[q, 2]
+                    break
+
+
+@njit(**JIT)
+def _transpose(nstart, nj, n, trs, trk):
+    for i in range(n + 1):
+        trs[i] = 0
+    npair = nstart[n]
+    for k in range(npair):
+        trs[nj[k] + 1] += 1
+    for i in range(n):
+        trs[i + 1] += trs[i]
+    fill = trs[:n].copy()
+    for i in range(n):
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nj[k]
+            trk[fill[j]] = k
+            fill[j] += 1
+
+
+@njit(**JIT)
+def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc,
+            nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
+            cellid, cell_start, order, counts, tmp, itmp,
+            bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
+            fp_, ip):
+    """Sort by cell, rebuild the pair list and body candidate lists, carry all history.
+
+    Returns OK, LIST_FULL or CAND_FULL (then nothing but the counts was touched).
+    """
+    n = pos.shape[0]
+    tangent = ip[3] != 0
+    bin_particles(pos, fp_, ip, cellid, cell_start, order)
+    count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts)
+    total = 0
+    for a in range(n):
+        total += counts[a]
+    if total > nj.shape[0]:
+        ip[9] = total
+        return LIST_FULL
+    # body candidates: grains within r_b + r_i + skin of a large body
+    nb = bpos.shape[0]
+    ncand = 0
+    if nb > 0:
+        skin = fp_[2]
+        for b in range(nb):
+            for i in range(n):
+                dx = pos[i, 0] - bpos[b, 0]
+                dy = pos[i, 1] - bpos[b, 1]
+                dz = pos[i, 2] - bpos[b, 2]
+                rc = brad[b] + rad[i] + skin
+                if dx * dx + dy * dy + dz * dz < rc * rc:
+                    ncand += 1
+        if ncand > bcand.shape[0]:
+            ip[9] = ncand
+            return CAND_FULL
+    # keep the old lists (in the current indexing) for the history transfer
+    for i in range(n + 1):
+        old_start[i] = nstart[i]
+    npair_old = nstart[n]
+    for k in range(npair_old):
+        old_j[k] = nj[k]
+    if tangent:
+        for k in range(npair_old):
+            old_hist[k, 0] = hist[k, 0]
+            old_hist[k, 1] = hist[k, 1]
+            old_hist[k, 2] = hist[k, 2]
+    nbo = bstart[nb] if nb > 0 else 0
+    if nb > 0:
+        for b in range(nb + 1):
+            bold_start[b] = bstart[b]
+        for k in range(nbo):
+            bold_cand[k] = bcand[k]
+            if tangent:
+                bold_hist[k, 0] = bhist[k, 0]
+                bold_hist[k, 1] = bhist[k, 1]
+                bold_hist[k, 2] = bhist[k, 2]
+    # permute the particle state into cell order
+    _permute_vec(pos, order, tmp)
+    _permute_vec(vel, order, tmp)
+    _permute_vec(frc, order, tmp)
+    _permute_vec(xref, order, tmp)
+    _permute_vec(acc, order, tmp)
+    if tangent:
+        _permute_vec(omg, order, tmp)
+        _permute_vec(trq, order, tmp)
+        for w in range(whist.shape[1]):
+            _permute_vec(whist[:, w, :], order, tmp)
+    _permute_sca(rad, order, tmp)
+    _permute_sca(mass, order, tmp)
+    _permute_sca(invm, order, tmp)
+    _permute_sca(invI, order, tmp)
+    _permute_int(mat, order, itmp)
+    _permute_int(pid, order, itmp)
+    # cellid follows the particles; cell_start is already in sorted terms
+    for a in range(n):
+        itmp[a] = cellid[order[a]]
+    for a in range(n):
+        cellid[a] = itmp[a]
+    nstart[0] = 0
+    for a in range(n):
+        nstart[a + 1] = nstart[a] + counts[a]
+    fill_pairs(pos, rad, cellid, cell_start, fp_, ip, nstart, nj)
+    if tangent:
+        _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
+    _transpose(nstart, nj, n, trs, trk)
+    # body candidates in the new indexing, with their history
+    if nb > 0:
+        skin = fp_[2]
+        w = 0
+        for b in range(nb):
+            bstart[b] = w
+            for i in range(n):
+                dx = pos[i, 0] - bpos[b, 0]
+                dy = pos[i, 1] - bpos[b, 1]
+                dz = pos[i, 2] - bpos[b, 2]
+                rc = brad[b] + rad[i] + skin
+                if dx * dx + dy * dy + dz * dz < rc * rc:
+                    bcand[w] = i
+                    w += 1
+        bstart[nb] = w
+        if tangent:
+            for b in range(nb):
+                for q in range(bold_start[b], bold_start[b + 1]):
+                    mark[bold_cand[q]] = q
+                for k in range(bstart[b], bstart[b + 1]):
+                    q = mark[order[bcand[k]]]
+                    if q >= bold_start[b] and q < bold_start[b + 1] and bold_cand[q] == order[bcand[k]]:
+                        bhist[k, 0] = bold_hist[q, 0]
+                        bhist[k, 1] = bold_hist[q, 1]
+                        bhist[k, 2] = bold_hist[q, 2]
+                    else:
+                        bhist[k, 0] = 0.0
+                        bhist[k, 1] = 0.0
+                        bhist[k, 2] = 0.0
+                for q in range(bold_start[b], bold_start[b + 1]):
+                    mark[bold_cand[q]] = -1
+    for i in range(n):
+        xref[i, 0] = pos[i, 0]
+        xref[i, 1] = pos[i, 1]
+        xref[i, 2] = pos[i, 2]
+    ip[7] += 1
+    return OK
+
+
+# ----------------------------------------------------------------------------------------
+# forces
+
+@njit(parallel=True, **JIT)
+def pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
+                est, ktr, alph, mu, dt, tangent):
+    """Row pass: force of each pair on its row owner i; the pair's share for j is kept in pf/pt."""
+    n = pos.shape[0]
+    for i in prange(n):
+        fxi = 0.0
+        fyi = 0.0
+        fzi = 0.0
+        txi = 0.0
+        tyi = 0.0
+        tzi = 0.0
+        dn_max = 0.0
+        dis_n = 0.0
+        dis_t = 0.0
+        ri = rad[i]
+        mi = mass[i]
+        xi = pos[i, 0]
+        yi = pos[i, 1]
+        zi = pos[i, 2]
+        mti = mat[i]
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nj[k]
+            dx = pos[j, 0] - xi
+            dy = pos[j, 1] - yi
+            dz = pos[j, 2] - zi
+            rj = rad[j]
+            rs = ri + rj
+            d2 = dx * dx + dy * dy + dz * dz
+            if d2 >= rs * rs:
+                pf[k, 0] = 0.0
+                pf[k, 1] = 0.0
+                pf[k, 2] = 0.0
+                if tangent:
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
+                    pt[k, 0] = 0.0
+                    pt[k, 1] = 0.0
+                    pt[k, 2] = 0.0
+                continue
+            dist = math.sqrt(d2)
+            inv = 1.0 / dist
+            nx = dx * inv
+            ny = dy * inv
+            nz = dz * inv
+            dn = rs - dist
+            r_over = dn / min(ri, rj)
+            if r_over > dn_max:
+                dn_max = r_over
+            mj = mass[j]
+            reff = ri * rj / rs
+            meff = mi * mj / (mi + mj)
+            vx = vel[j, 0] - vel[i, 0]
+            vy = vel[j, 1] - vel[i, 1]
+            vz = vel[j, 2] - vel[i, 2]
+            if tangent:
+                # contact point velocities: i at +ri n, j at -rj n
+                wx = -rj * omg[j, 0] - ri * omg[i, 0]
+                wy = -rj * omg[j, 1] - ri * omg[i, 1]
+                wz = -rj * omg[j, 2] - ri * omg[i, 2]
+                vx += wy * nz - wz * ny
+                vy += wz * nx - wx * nz
+                vz += wx * ny - wy * nx
+            mtj = mat[j]
+            fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
+                nx, ny, nz, dn, reff, meff, vx, vy, vz, est[mti, mtj], ktr[mti, mtj],
+                alph[mti, mtj], mu[mti, mtj], dt, hist, k, tangent)
+            fxi += fx
+            fyi += fy
+            fzi += fz
+            pf[k, 0] = fx
+            pf[k, 1] = fy
+            pf[k, 2] = fz
+            dis_n += dsn
+            dis_t += dst
+            if tangent:
+                cx = ny * gz - nz * gy
+                cy = nz * gx - nx * gz
+                cz = nx * gy - ny * gx
+                pt[k, 0] = cx
+                pt[k, 1] = cy
+                pt[k, 2] = cz
+                txi += ri * cx
+                tyi += ri * cy
+                tzi += ri * cz
+        frc[i, 0] += fxi
+        frc[i, 1] += fyi
+        frc[i, 2] += fzi
+        if tangent:
+            trq[i, 0] += txi
+            trq[i, 1] += tyi
+            trq[i, 2] += tzi
+        acc[i, 0] += dis_n
+        acc[i, 1] += dis_t
+        ovl[i] = dn_max
+
+
+@njit(parallel=True, **JIT)
+def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
+    """Column pass: j receives minus the force it exerted on each row owner i."""
+    n = frc.shape[0]
+    for j in prange(n):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        for q in range(trs[j], trs[j + 1]):
+            k = trk[q]
+            fx -= pf[k, 0]
+            fy -= pf[k, 1]
+            fz -= pf[k, 2]
+            if tangent:
+                tx += pt[k, 0]
+                ty += pt[k, 1]
+                tz += pt[k, 2]
+        frc[j, 0] += fx
+        frc[j, 1] += fy
+        frc[j, 2] += fz
+        if tangent:
+            rj = rad[j]
+            trq[j, 0] += rj * tx
+            trq[j, 1] += rj * ty
+            trq[j, 2] += rj * tz
+
+
+@njit(parallel=True, **JIT)
+def wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
+                estw, ktrw, alphw, muw, dt, tangent):
+    n = pos.shape[0]
+    mask = ip[5]
+    Lx, Ly, Lz = fp_[7], fp_[8], fp_[9]
+    for i in prange(n):
+        ri = rad[i]
+        mi = mass[i]
+        m = mat[i]
+        hrow = whist[0]
+        if tangent:
+            hrow = whist[i]
+        for w in range(6):
+            if (mask >> w) & 1 == 0:
+                continue
+            ax = w // 2
+            side = w % 2
+            x = pos[i, ax]
+            if side == 0:
+                gap = x
+            else:
+                gap = (Lx if ax == 0 else (Ly if ax == 1 else Lz)) - x
+            dn = ri - gap
+            if dn <= 0.0:
+                if tangent:
+                    whist[i, w, 0] = 0.0
+                    whist[i, w, 1] = 0.0
+                    whist[i, w, 2] = 0.0
+                continue
+            if dn / ri > ovl[i]:
+                ovl[i] = dn / ri
+            # n points from the grain to the wall
+            nx = 0.0
+            ny = 0.0
+            nz = 0.0
+            sgn = -1.0 if side == 0 else 1.0
+            if ax == 0:
+                nx = sgn
+            elif ax == 1:
+                ny = sgn
+            else:
+                nz = sgn
+            vx = -vel[i, 0]
+            vy = -vel[i, 1]
+            vz = -vel[i, 2]
+            if tangent:
+                wx = -ri * omg[i, 0]
+                wy = -ri * omg[i, 1]
+                wz = -ri * omg[i, 2]
+                vx += wy * nz - wz * ny
+                vy += wz * nx - wx * nz
+                vz += wx * ny - wy * nx
+            fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
+                nx, ny, nz, dn, ri, mi, vx, vy, vz, estw[m], ktrw[m], alphw[m], muw[m], dt,
+                hrow, w, tangent)
+            frc[i, 0] += fx
+            frc[i, 1] += fy
+            frc[i, 2] += fz
+            if tangent:
+                trq[i, 0] += ri * (ny * gz - nz * gy)
+                trq[i, 1] += ri * (nz * gx - nx * gz)
+                trq[i, 2] += ri * (nx * gy - ny * gx)
+            acc[i, 2] += dsn + dst
+
+
+@njit(parallel=True, **JIT)
+def body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bmat, bstart, bcand,
+                bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
+    """Body-grain contacts: one slot per candidate; summed serially afterwards."""
+    nb = bpos.shape[0]
+    for b in range(nb):
+        for k in prange(bstart[b], bstart[b + 1]):
+            i = bcand[k]
+            dx = bpos[b, 0] - pos[i, 0]
+            dy = bpos[b, 1] - pos[i, 1]
+            dz = bpos[b, 2] - pos[i, 2]
+            ri = rad[i]
+            rb = brad[b]
+            rs = ri + rb
+            d2 = dx * dx + dy * dy + dz * dz
+            bovl[k] = 0.0
+            if d2 >= rs * rs:
+                bf[k, 0] = 0.0
+                bf[k, 1] = 0.0
+                bf[k, 2] = 0.0
+                bdis[k, 0] = 0.0
+                bdis[k, 1] = 0.0
+                if tangent:
+                    bhist[k, 0] = 0.0
+                    bhist[k, 1] = 0.0
+                    bhist[k, 2] = 0.0
+                    bt[k, 0] = 0.0
+                    bt[k, 1] = 0.0
+                    bt[k, 2] = 0.0
+                continue
+            dist = math.sqrt(d2)
+            nx = dx / dist
+            ny = dy / dist
+            nz = dz / dist
+            dn = rs - dist
+            bovl[k] = dn / ri
+            reff = ri * rb / rs
+            mi = mass[i]
+            mb = bmass[b]
+            meff = mi * mb / (mi + mb)
+            vx = bvel[b, 0] - vel[i, 0]
+            vy = bvel[b, 1] - vel[i, 1]
+            vz = bvel[b, 2] - vel[i, 2]
+            if tangent:
+                wx = -rb * bomg[b, 0] - ri * omg[i, 0]
+                wy = -rb * bomg[b, 1] - ri * omg[i, 1]
+                wz = -rb * bomg[b, 2] - ri * omg[i, 2]
+                vx += wy * nz - wz * ny
+                vy += wz * nx - wx * nz
+                vz += wx * ny - wy * nx
+            mi_ = mat[i]
+            mb_ = bmat[b]
+            fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
+                nx, ny, nz, dn, reff, meff, vx, vy, vz, est[mi_, mb_], ktr[mi_, mb_],
+                alph[mi_, mb_], mu[mi_, mb_], dt, bhist, k, tangent)
+            bf[k, 0] = fx
+            bf[k, 1] = fy
+            bf[k, 2] = fz
+            bdis[k, 0] = dsn
+            bdis[k, 1] = dst
+            if tangent:
+                bt[k, 0] = ny * gz - nz * gy
+                bt[k, 1] = nz * gx - nx * gz
+                bt[k, 2] = nx * gy - ny * gx
+
+
+# ----------------------------------------------------------------------------------------
+# integration
+
+@njit(parallel=True, **JIT)
+def kick_drift(pos, vel, omg, frc, trq, invm, invI, xref, dt, tangent, disp2):
+    n = pos.shape[0]
+    h = 0.5 * dt
+    for i in prange(n):
+        a = h * invm[i]
+        vel[i, 0] += a * frc[i, 0]
+        vel[i, 1] += a * frc[i, 1]
+        vel[i, 2] += a * frc[i, 2]
+        pos[i, 0] += dt * vel[i, 0]
+        pos[i, 1] += dt * vel[i, 1]
+        pos[i, 2] += dt * vel[i, 2]
+        if tangent:
+            b = h * invI[i]
+            omg[i, 0] += b * trq[i, 0]
+            omg[i, 1] += b * trq[i, 1]
+            omg[i, 2] += b * trq[i, 2]
+        dx = pos[i, 0] - xref[i, 0]
+        dy = pos[i, 1] - xref[i, 1]
+        dz = pos[i, 2] - xref[i, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if not (d2 <= 1e300):
+            d2 = np.inf  # NaN or overflow: caught by the guard before any binning
+        disp2[i] = d2
+
+
+@njit(parallel=True, **JIT)
+def kick(vel, omg, frc, trq, invm, invI, dt, tangent):
+    n = vel.shape[0]
+    h = 0.5 * dt
+    for i in prange(n):
+        a = h * invm[i]
+        vel[i, 0] += a * frc[i, 0]
+        vel[i, 1] += a * frc[i, 1]
+        vel[i, 2] += a * frc[i, 2]
+        if tangent:
+            b = h * invI[i]
+            omg[i, 0] += b * trq[i, 0]
+            omg[i, 1] += b * trq[i, 1]
+            omg[i, 2] += b * trq[i, 2]
+
+
+@njit(parallel=True, **JIT)
+def zero_forces(frc, trq, mass, g, tangent):
+    n = frc.shape[0]
+    for i in prange(n):
+        frc[i, 0] = 0.0
+        frc[i, 1] = 0.0
+        frc[i, 2] = -mass[i] * g
+        if tangent:
+            trq[i, 0] = 0.0
+            trq[i, 1] = 0.0
+            trq[i, 2] = 0.0
+
+
+@njit(parallel=True, **JIT)
+def _max_of(a):
+    # max is order independent: safe as a parallel reduction
+    m = 0.0
+    for i in prange(a.shape[0]):
+        m = max(m, a[i])
+    return m
+
+
+@njit(**JIT)
+def compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
+                   nstart, nj, hist, pf, pt, trs, trk,
+                   bpos, bvel, bomg, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                   bf, bt, bdis, bacc, bovl,
+                   est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip):
+    dt = fp_[0]
+    tangent = ip[3] != 0
+    g = fp_[1] if ip[4] != 0 else 0.0
+    zero_forces(frc, trq, mass, g, tangent)
+    pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
+                est, ktr, alph, mu, dt, tangent)
+    gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
+    if ip[5] != 0:
+        wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
+                    estw, ktrw, alphw, muw, dt, tangent)
+    nb = bpos.shape[0]
+    if nb > 0:
+        body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bmat, bstart,
+                    bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl)
+        for b in range(nb):
+            bfrc[b, 0] = 0.0
+            bfrc[b, 1] = 0.0
+            bfrc[b, 2] = -bmass[b] * g
+            btrq[b, 0] = 0.0
+            btrq[b, 1] = 0.0
+            btrq[b, 2] = 0.0
+            rb = brad[b]
+            for k in range(bstart[b], bstart[b + 1]):
+                i = bcand[k]
+                frc[i, 0] += bf[k, 0]
+                frc[i, 1] += bf[k, 1]
+                frc[i, 2] += bf[k, 2]
+                bfrc[b, 0] -= bf[k, 0]
+                bfrc[b, 1] -= bf[k, 1]
+                bfrc[b, 2] -= bf[k, 2]
+                if tangent:
+                    ri = rad[i]
+                    trq[i, 0] += ri * bt[k, 0]
+                    trq[i, 1] += ri * bt[k, 1]
+                    trq[i, 2] += ri * bt[k, 2]
+                    btrq[b, 0] += rb * bt[k, 0]
+                    btrq[b, 1] += rb * bt[k, 1]
+                    btrq[b, 2] += rb * bt[k, 2]
+                bacc[b, 0] += bdis[k, 0]
+                bacc[b, 1] += bdis[k, 1]
+                if bovl[k] > ovl[i]:
+                    ovl[i] = bovl[k]
+
+
+@njit(**JIT)
+def advance(nsteps, resume,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, ovl, disp2,
+            nstart, nj, hist, pf, pt, trs, trk, old_start, old_j, old_hist,
+            cellid, cell_start, order, counts, tmp, itmp,
+            bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref,
+            bstart, bcand, bhist, bf, bt, bdis, bacc, bovl, bold_start, bold_cand, bold_hist, mark,
+            est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip, info):
+    """Advance up to nsteps velocity-Verlet steps.  Returns (steps done, status).
+
+    resume=1: the previous call stopped after the drift of a step because a list was full;
+    this call finishes that step first (rebuild, forces, kick).
+    info receives diagnostics on a stop: [particle index, value].
+    """
+    dt = fp_[0]
+    tangent = ip[3] != 0
+    nb = bpos.shape[0]
+    half_skin2 = (0.5 * fp_[2]) ** 2
+    lim = fp_[10]
+    done = 0
+    if resume == 2:
+        # priming: lists and the forces of the initial state, with dt = 0 so that no
+        # history or dissipation is integrated
+        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc,
+                     nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
+                     cellid, cell_start, order, counts, tmp, itmp,
+                     bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
+                     fp_, ip)
+        if st != OK:
+            return 0, st
+        ip[8] = 0
+        for i in range(pos.shape[0]):
+            disp2[i] = 0.0
+        for b in range(nb):
+            for d in range(3):
+                bxref[b, d] = bpos[b, d]
+        fp_[0] = 0.0
+        compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
+                       nstart, nj, hist, pf, pt, trs, trk,
+                       bpos, bvel, bomg, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                       bf, bt, bdis, bacc, bovl,
+                       est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
+        fp_[0] = dt
+        return 0, OK
+    while done < nsteps:
+        if resume == 0:
+            kick_drift(pos, vel, omg, frc, trq, invm, invI, xref, dt, tangent, disp2)
+            for b in range(nb):
+                h = 0.5 * dt * binvm[b]
+                for d in range(3):
+                    bvel[b, d] += h * bfrc[b, d]
+                    bpos[b, d] += dt * bvel[b, d]
+                    if tangent:
+                        bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]
+        resume = 0
+        mdisp = _max_of(disp2)
+        if mdisp == np.inf:
+            for i in range(pos.shape[0]):
+                if disp2[i] == np.inf:
+                    info[0] = i
+                    info[1] = np.nan
+                    break
+            return done, BAD_VALUE
+        need = ip[8] != 0 or mdisp > half_skin2
+        for b in range(nb):
+            dd = 0.0
+            for d in range(3):
+                dd += (bpos[b, d] - bxref[b, d]) ** 2
+            if dd > half_skin2:
+                need = True
+        if need:
+            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc,
+                         nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
+                         cellid, cell_start, order, counts, tmp, itmp,
+                         bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
+                         fp_, ip)
+            if st != OK:
+                return done, st
+            ip[8] = 0
+            for i in range(pos.shape[0]):
+                disp2[i] = 0.0
+            for b in range(nb):
+                for d in range(3):
+                    bxref[b, d] = bpos[b, d]
+        compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
+                       nstart, nj, hist, pf, pt, trs, trk,
+                       bpos, bvel, bomg, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                       bf, bt, bdis, bacc, bovl,
+                       est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
+        kick(vel, omg, frc, trq, invm, invI, dt, tangent)
+        for b in range(nb):
+            h = 0.5 * dt * binvm[b]
+            for d in range(3):
+                bvel[b, d] += h * bfrc[b, d]
+                if tangent:
+                    bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]
+        done += 1
+        # stability guard: overlap beyond the limit, or a non-finite value
+        m = _max_of(ovl)
+        if m > lim or not (m == m):
+            for i in range(pos.shape[0]):
+                if not (ovl[i] <= lim):
+                    info[0] = i
+                    info[1] = ovl[i]
+                    break
+            return done, OVERLAP
+        bad = False
+        for b in range(nb):
+            for d in range(3):
+                if not math.isfinite(bpos[b, d]) or not math.isfinite(bvel[b, d]):
+                    bad = True
+        if bad:
+            info[0] = -1
+            return done, BAD_VALUE
+    return done, OK
+
+
+@njit(parallel=True, **JIT)
+def _finite_rows(pos, vel, bad):
+    for i in prange(pos.shape[0]):
+        ok = True
+        for d in range(3):
+            if not (math.isfinite(pos[i, d]) and math.isfinite(vel[i, d])):
+                ok = False
+        bad[i] = 0 if ok else 1
+
+
+def first_nonfinite(pos, vel):
+    bad = np.empty(pos.shape[0], dtype=np.int8)
+    _finite_rows(pos, vel, bad)
+    idx = np.flatnonzero(bad)
+    return int(idx[0]) if len(idx) else -1
+
+
+@njit(**JIT)
+def elastic_energy(pos, rad, mat, nstart, nj, hist, whist, est, ktr, estw, ktrw, fp_, ip,
+                   bpos, brad, bmat, bstart, bcand, bhist):
+    """Elastic energy stored in normal (Hertz) and tangential springs; serial, deterministic."""
+    n = pos.shape[0]
+    en = 0.0
+    et = 0.0
+    tangent = ip[3] != 0
+    cnt = 0
+    for i in range(n):
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nj[k]
+            d = math.sqrt((pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2)
+            dn = rad[i] + rad[j] - d
+            if dn > 0.0:
+                cnt += 1
+                reff = rad[i] * rad[j] / (rad[i] + rad[j])
+                e = est[mat[i], mat[j]]
+                en += 8.0 / 15.0 * e * math.sqrt(reff) * dn ** 2.5
+                if tangent:
+                    ks = ktr[mat[i], mat[j]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
+                    et += 0.5 * ks * (hist[k, 0] ** 2 + hist[k, 1] ** 2 + hist[k, 2] ** 2)
+    mask = ip[5]
+    L = (fp_[7], fp_[8], fp_[9])
+    cw = 0
+    for i in range(n):
+        for w in range(6):
+            if (mask >> w) & 1 == 0:
+                continue
+            ax = w // 2
+            gap = pos[i, ax] if w % 2 == 0 else L[ax] - pos[i, ax]
+            dn = rad[i] - gap
+            if dn > 0.0:
+                cw += 1
+                e = estw[mat[i]]
+                en += 8.0 / 15.0 * e * math.sqrt(rad[i]) * dn ** 2.5
+                if tangent:
+                    ks = ktrw[mat[i]] * 4.0 / 3.0 * e * math.sqrt(rad[i] * dn)
+                    et += 0.5 * ks * (whist[i, w, 0] ** 2 + whist[i, w, 1] ** 2 + whist[i, w, 2] ** 2)
+    cb = 0
+    for b in range(bpos.shape[0]):
+        for k in range(bstart[b], bstart[b + 1]):
+            i = bcand[k]
+            d = math.sqrt((bpos[b, 0] - pos[i, 0]) ** 2 + (bpos[b, 1] - pos[i, 1]) ** 2 + (bpos[b, 2] - pos[i, 2]) ** 2)
+            dn = rad[i] + brad[b] - d
+            if dn > 0.0:
+                cb += 1
+                reff = rad[i] * brad[b] / (rad[i] + brad[b])
+                e = est[mat[i], bmat[b]]
+                en += 8.0 / 15.0 * e * math.sqrt(reff) * dn ** 2.5
+                if tangent:
+                    ks = ktr[mat[i], bmat[b]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
+                    et += 0.5 * ks * (bhist[k, 0] ** 2 + bhist[k, 1] ** 2 + bhist[k, 2] ** 2)
+    return en, et, cnt, cw, cb
+
+
+@njit(**JIT)
+def contacts_per_grain(pos, rad, nstart, nj, counts_out):
+    n = pos.shape[0]
+    for i in range(n):
+        counts_out[i] = 0
+    for i in range(n):
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nj[k]
+            d2 = (pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2
+            rs = rad[i] + rad[j]
+            if d2 < rs * rs:
+                counts_out[i] += 1
+                counts_out[j] += 1

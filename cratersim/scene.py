@@ -1,0 +1,114 @@
+"""Deck -> initial state: grain placement, material tables, cells, skin, large bodies.
+
+Randomness is keyed by (seed, particle id, stream), never by rank or array index
+(a counter-based splitmix64 hash), so the same deck always builds the same bed.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .errors import DeckError
+from .solver import Simulation, build_tables
+
+_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
+
+
+def uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
+    """U[0,1) per id: splitmix64 of (seed, id, stream)."""
+    with np.errstate(over="ignore"):
+        z = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
+             + np.asarray(ids, dtype=np.uint64) * np.uint64(0xBF58476D1CE4E5B9)
+             + np.uint64(stream) * np.uint64(0x94D049BB133111EB))
+        z = z + np.uint64(0x9E3779B97F4A7C15)
+        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+        z = z ^ (z >> np.uint64(31))
+    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+
+
+def grain_radii(deck, n: int) -> np.ndarray:
+    p = deck.particles
+    ids = np.arange(n)
+    if p.radius_spread == 0:
+        return np.full(n, p.radius)
+    return p.radius * (1.0 + p.radius_spread * (2.0 * uniform(p.seed, ids, 0) - 1.0))
+
+
+def place_grains(deck, n: int, radii: np.ndarray) -> np.ndarray:
+    """Non-overlapping jittered lattice from the floor up; each grain stays inside its own cube."""
+    p = deck.particles
+    L = deck.box.size
+    rmax = float(radii.max())
+    s = 2.0 * rmax * (1.0 + deck.deposit.fall_gap)
+    nx = int((L[0] - 0.0) // s)
+    ny = int((L[1] - 0.0) // s)
+    if nx < 1 or ny < 1:
+        raise DeckError(f"box.size {L}: too narrow for grains of radius {rmax:g} m with deposit.fall_gap "
+                        f"= {deck.deposit.fall_gap}")
+    ids = np.arange(n)
+    layer = nx * ny
+    iz, rem = np.divmod(ids, layer)
+    iy, ix = np.divmod(rem, nx)
+    ox = 0.5 * (L[0] - nx * s)
+    oy = 0.5 * (L[1] - ny * s)
+    centre = np.stack([ox + (ix + 0.5) * s, oy + (iy + 0.5) * s, (iz + 0.5) * s], axis=1)
+    room = 0.5 * s - radii
+    jit = np.stack([2.0 * uniform(p.seed, ids, k) - 1.0 for k in (1, 2, 3)], axis=1)
+    pos = centre + jit * room[:, None]
+    top = float(pos[:, 2].max() + rmax)
+    if deck.box.lid and top > L[2]:
+        raise DeckError(f"box.size {L}: the {n} grains, placed loosely for the fall (gap "
+                        f"{deck.deposit.fall_gap} of a diameter), reach z = {top:.4g} m above the lid at "
+                        f"{L[2]:g} m: enlarge box.size[2], lower particles.count or deposit.fall_gap")
+    return pos
+
+
+def material_names(deck) -> list[str]:
+    names = [deck.particles.material]
+    if deck.projectile is not None and deck.projectile.material not in names:
+        names.append(deck.projectile.material)
+    if deck.walls.material is not None and deck.walls.material not in names:
+        names.append(deck.walls.material)
+    return names
+
+
+def make_simulation(deck, pos, radii, vel=None, omg=None, mat=None, ids=None, tables=None,
+                    bodies=None, grid_top=None, tangent=None) -> Simulation:
+    """A Simulation for given grains (and bodies: list of dict(pos, vel, radius, material index))."""
+    names = material_names(deck)
+    tables = tables or build_tables(deck, names)
+    n = len(radii)
+    rmax = float(np.max(radii)) if n else deck.particles.radius
+    skin = deck.neighbour.skin * rmax
+    if grid_top is None:
+        grid_top = max(deck.box.size[2], float(np.max(pos[:, 2]) + rmax) if n else 0.0)
+    nb = len(bodies or [])
+    sim = Simulation(deck, tables, n, nb, 2.0 * rmax + skin, grid_top, tangent=tangent)
+    sim.set_skin(skin)
+    s = sim.state
+    s.pos[:] = pos
+    s.rad[:] = radii
+    if vel is not None:
+        s.vel[:] = vel
+    if omg is not None:
+        s.omg[:] = omg
+    s.mat[:] = 0 if mat is None else mat
+    if ids is not None:
+        s.pid[:] = ids
+    rho = tables.rho[s.mat]
+    s.mass[:] = 4.0 / 3.0 * math.pi * radii ** 3 * rho
+    s.invm[:] = 1.0 / s.mass
+    s.invI[:] = 1.0 / (0.4 * s.mass * radii ** 2)
+    for b, body in enumerate(bodies or []):
+        s.bpos[b] = body["pos"]
+        s.bvel[b] = body["vel"]
+        s.brad[b] = body["radius"]
+        s.bmat[b] = body["material"]
+        m = 4.0 / 3.0 * math.pi * body["radius"] ** 3 * tables.rho[body["material"]]
+        s.bmass[b] = m
+        s.binvm[b] = 1.0 / m
+        s.binvI[b] = 1.0 / (0.4 * m * body["radius"] ** 2)
+        s.bid[b] = b
+    return sim

@@ -1,0 +1,278 @@
+"""The time loop: owns the State and the kernel parameters, advances it, reports energies.
+
+No physics here (that is in physics/ and kernels), no printing or files (observers do that).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from . import kernels as K
+from .errors import StabilityError
+from .physics.contact import damping_alpha, effective_modulus, shear_ratio, rayleigh_time, hertz_contact_time
+from .state import State
+
+WALL_NAMES = ("x-", "x+", "y-", "y+", "floor", "lid")
+
+
+@dataclass
+class Tables:
+    """Per material pair and per material-wall coefficients, as the kernels take them."""
+    names: list[str]
+    E: np.ndarray
+    nu: np.ndarray
+    rho: np.ndarray
+    est: np.ndarray
+    ktr: np.ndarray
+    alph: np.ndarray
+    mu: np.ndarray
+    estw: np.ndarray
+    ktrw: np.ndarray
+    alphw: np.ndarray
+    muw: np.ndarray
+    e_pair: np.ndarray
+    e_wall: float
+    damping: str
+
+
+def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tables:
+    E_override = E_override or {}
+    nm = len(names)
+    mats = [deck.materials[n] for n in names]
+    E = np.array([E_override.get(n, m.youngs_modulus) for n, m in zip(names, mats)])
+    nu = np.array([m.poisson_ratio for m in mats])
+    rho = np.array([m.density for m in mats])
+    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm)); mu = np.zeros((nm, nm))
+    e_pair = np.zeros((nm, nm))
+    model = deck.contact.damping
+    for a in range(nm):
+        for b in range(nm):
+            e, m_ = deck.pair_coefficients(names[a], names[b])
+            est[a, b] = effective_modulus(E[a], nu[a], E[b], nu[b])
+            ktr[a, b] = shear_ratio(nu[a], nu[b])
+            alph[a, b] = damping_alpha(e, model)
+            mu[a, b] = m_
+            e_pair[a, b] = e
+    w = deck.walls
+    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros(nm); muw = np.zeros(nm)
+    for a in range(nm):
+        if w.material is None:
+            estw[a] = effective_modulus(E[a], nu[a], None, None)
+            ktrw[a] = shear_ratio(nu[a])
+        else:
+            wm = deck.materials[w.material]
+            Ew = E_override.get(w.material, wm.youngs_modulus)
+            estw[a] = effective_modulus(E[a], nu[a], Ew, wm.poisson_ratio)
+            ktrw[a] = shear_ratio(nu[a], wm.poisson_ratio)
+        alphw[a] = damping_alpha(w.restitution, model)
+        muw[a] = w.friction
+    return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model)
+
+
+@dataclass
+class StepLimits:
+    rayleigh: float
+    hertz: float
+    v_max: float
+    dt: float
+    limit: str  # which limit set dt
+    safety: float
+
+
+def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
+              body: tuple[float, float, int] | None = None) -> StepLimits:
+    """dt = safety * min(t_Rayleigh, t_Hertz(v_max) / 10)  (model.md sec. 6).
+
+    t_Hertz is the elastic Hertz contact duration at the largest expected closing speed,
+    for grain-grain and (with a body of radius rb, mass mb, material mb_mat) grain-body.
+    Dividing it by 10 makes safety=0.2 resolve the fastest contact with 50 steps.
+    """
+    g = grain_mat
+    tR = rayleigh_time(rmin, tables.rho[g], tables.E[g], tables.nu[g])
+    m = 4.0 / 3.0 * math.pi * rmin ** 3 * tables.rho[g]
+    tc = hertz_contact_time(m / 2, rmin / 2, tables.est[g, g], v_max)
+    if body is not None:
+        rb, mb, bm = body
+        tcb = hertz_contact_time(m * mb / (m + mb), rmin * rb / (rmin + rb), tables.est[g, bm], v_max)
+        tc = min(tc, tcb)
+    s = deck.time.safety
+    if deck.time.dt != "auto":
+        return StepLimits(tR, tc, v_max, float(deck.time.dt), "deck (time.dt)", s)
+    if tR <= tc / 10:
+        return StepLimits(tR, tc, v_max, s * tR, "Rayleigh time", s)
+    return StepLimits(tR, tc, v_max, s * tc / 10, f"Hertz contact time at {v_max:.3g} m/s", s)
+
+
+class Simulation:
+    """Grains (+ large bodies) in a box, advanced by compiled kernels in chunks of steps."""
+
+    def __init__(self, deck, tables: Tables, n: int, nb: int, cell_size: float, grid_top: float,
+                 tangent: bool | None = None):
+        self.deck = deck
+        self.tables = tables
+        if tangent is None:
+            tangent = bool(np.any(tables.mu > 0) or (deck.walls.enabled and np.any(tables.muw > 0)))
+        self.tangent = tangent
+        L = deck.box.size
+        nx = max(1, int(L[0] // cell_size))
+        ny = max(1, int(L[1] // cell_size))
+        nz = max(1, int(grid_top // cell_size))
+        self.grid = (nx, ny, nz)
+        self.state = State(n, nb, tangent, nx * ny * nz)
+        self.fp = np.zeros(12)
+        self.ip = np.zeros(10, np.int64)
+        self.fp[1] = deck.gravity.g
+        self.fp[3] = max(L[0] / nx, L[1] / ny, grid_top / nz)
+        self.fp[3] = max(cell_size, self.fp[3])
+        self.fp[4:7] = 0.0
+        self.fp[7:10] = L
+        self.fp[10] = deck.guard.max_overlap
+        self.ip[0:3] = self.grid
+        self.ip[3] = int(tangent)
+        self.ip[4] = int(deck.gravity.g > 0)
+        mask = 0
+        if deck.walls.enabled:
+            mask = 0b11111 | (0b100000 if deck.box.lid else 0)
+        self.ip[5] = mask
+        self.ip[8] = 1
+        self.info = np.zeros(2)
+        self.step = 0
+        self.dt = 0.0
+        self.skin_abs = 0.0
+        self.work_modulus = 0.0  # elastic energy injected by modulus switches (a source)
+        self.primed = False
+
+    # -- parameters ------------------------------------------------------------------
+    def set_dt(self, dt: float):
+        self.dt = float(dt)
+        self.fp[0] = self.dt
+
+    def set_skin(self, skin_abs: float):
+        self.skin_abs = skin_abs
+        self.fp[2] = skin_abs
+
+    def set_tables(self, tables: Tables):
+        self.tables = tables
+
+    @property
+    def time(self) -> float:
+        return self.t0 + (self.step - self.step0) * self.dt
+
+    t0 = 0.0
+    step0 = 0
+
+    def rebase_time(self):
+        """Keep time exact across dt changes: t = t0 + (step - step0) dt."""
+        self.t0 = self.time
+        self.step0 = self.step
+
+    # -- stepping --------------------------------------------------------------------
+    def _args(self, s: State):
+        t = self.tables
+        return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.xref,
+                s.whist, s.acc, s.ovl, s.disp2,
+                s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
+                s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
+                s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref,
+                s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
+                s.bold_hist, s.mark,
+                t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, self.fp, self.ip, self.info)
+
+    def prime(self):
+        """Build lists and compute the forces of the initial state (before the first kick)."""
+        self.ip[8] = 1
+        self._advance(0, resume=2)
+        self.primed = True
+
+    def _advance(self, nsteps: int, resume: int = 0) -> int:
+        done_total = 0
+        s = self.state
+        while True:
+            done, st = K.advance(nsteps - done_total, resume, *self._args(s))
+            done_total += done
+            self.step += done
+            if st == K.OK:
+                return done_total
+            if st in (K.LIST_FULL, K.CAND_FULL):
+                if st == K.LIST_FULL:
+                    s.grow_pairs(int(self.ip[9]))
+                else:
+                    s.grow_cands(int(self.ip[9]))
+                resume = 2 if resume == 2 else 1
+                self.ip[8] = 1
+                continue
+            self._raise_instability(st)
+
+    def advance(self, nsteps: int) -> int:
+        if not self.primed:
+            self.prime()
+        return self._advance(nsteps, 0)
+
+    def _raise_instability(self, st):
+        s = self.state
+        i = int(self.info[0])
+        t = self.time
+        if st == K.OVERLAP:
+            pid = int(s.pid[i]) if 0 <= i < s.n else -1
+            raise StabilityError(
+                f"stability guard at t = {t:.6g} s (step {self.step}): overlap {self.info[1]:.3g} of a radius "
+                f"at grain id {pid} exceeds guard.max_overlap = {self.fp[10]:g}. "
+                f"The time step dt = {self.dt:.3g} s is too large for these contacts (or the grains were "
+                f"placed overlapping): lower time.safety (now {self.deck.time.safety:g}) or set time.dt "
+                f"below {self.dt / 4:.3g} s.")
+        which = f"grain id {int(s.pid[i])}" if 0 <= i < s.n else "a large body"
+        raise StabilityError(
+            f"stability guard at t = {t:.6g} s (step {self.step}): non-finite position or velocity of {which}. "
+            f"The integration blew up: lower time.safety (now {self.deck.time.safety:g}) or time.dt "
+            f"(now {self.dt:.3g} s), e.g. to {self.dt / 4:.3g} s.")
+
+    # -- diagnostics -----------------------------------------------------------------
+    def energies(self) -> dict:
+        s = self.state
+        t = self.tables
+        if not self.primed:
+            self.prime()
+        v2 = np.einsum("ij,ij->i", s.vel, s.vel)
+        ke = 0.5 * float(np.dot(s.mass, v2))
+        I = 1.0 / np.where(s.invI > 0, s.invI, np.inf)
+        ker = 0.5 * float(np.dot(I, np.einsum("ij,ij->i", s.omg, s.omg))) if self.tangent else 0.0
+        g = self.deck.gravity.g
+        pe = g * float(np.dot(s.mass, s.pos[:, 2]))
+        if s.nb:
+            ke += 0.5 * float(np.dot(s.bmass, np.einsum("ij,ij->i", s.bvel, s.bvel)))
+            bI = 1.0 / np.where(s.binvI > 0, s.binvI, np.inf)
+            ker += 0.5 * float(np.dot(bI, np.einsum("ij,ij->i", s.bomg, s.bomg)))
+            pe += g * float(np.dot(s.bmass, s.bpos[:, 2]))
+        en, et, cnt, cw, cb = K.elastic_energy(s.pos, s.rad, s.mat, s.nstart, s.nj, s.hist, s.whist,
+                                               t.est, t.ktr, t.estw, t.ktrw, self.fp, self.ip,
+                                               s.bpos, s.brad, s.bmat, s.bstart, s.bcand, s.bhist)
+        dn = float(np.sum(s.acc[:, 0])) + (float(np.sum(s.bacc[:, 0])) if s.nb else 0.0)
+        dtg = float(np.sum(s.acc[:, 1])) + (float(np.sum(s.bacc[:, 1])) if s.nb else 0.0)
+        dw = float(np.sum(s.acc[:, 2]))
+        total = ke + ker + pe + en + et + dn + dtg + dw - self.work_modulus
+        return dict(t=self.time, kinetic=ke, rotational=ker, potential=pe, elastic_normal=en,
+                    elastic_tangential=et, dissipated_normal=dn, dissipated_tangential=dtg,
+                    dissipated_wall=dw, work_modulus=self.work_modulus, total=total,
+                    contacts=cnt, wall_contacts=cw, body_contacts=cb)
+
+    def max_speed(self) -> float:
+        s = self.state
+        return float(np.sqrt(np.max(np.einsum("ij,ij->i", s.vel, s.vel)))) if s.n else 0.0
+
+    def by_id(self, name: str) -> np.ndarray:
+        """A grain array in particle-id order."""
+        s = self.state
+        a = getattr(s, name)
+        out = np.empty_like(a)
+        out[s.pid] = a
+        return out
+
+    def contacts_per_grain(self) -> np.ndarray:
+        s = self.state
+        c = np.zeros(s.n, np.int64)
+        K.contacts_per_grain(s.pos, s.rad, s.nstart, s.nj, c)
+        out = np.empty_like(c)
+        out[s.pid] = c
+        return out

@@ -1,0 +1,108 @@
+"""Structure-of-arrays state of grains, large bodies and their contact lists (no physics, no MPI)."""
+from __future__ import annotations
+
+import numpy as np
+
+#: arrays that define the state exactly (saved in checkpoints, in their current order)
+GRAIN_ARRAYS = ("pos", "vel", "omg", "frc", "trq", "rad", "mass", "invm", "invI", "mat", "pid",
+                "xref", "acc")
+BODY_ARRAYS = ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass", "binvm", "binvI", "bmat",
+               "bxref", "bacc", "bid")
+
+
+class State:
+    """All arrays the kernels touch.  Capacities grow on demand (lists), never inside a kernel."""
+
+    def __init__(self, n: int, nb: int, tangent: bool, ncell: int, pair_cap: int | None = None,
+                 cand_cap: int = 256):
+        self.n, self.nb, self.tangent = n, nb, tangent
+        f = np.float64
+        self.pos = np.zeros((n, 3), f)
+        self.vel = np.zeros((n, 3), f)
+        self.omg = np.zeros((n, 3), f)
+        self.frc = np.zeros((n, 3), f)
+        self.trq = np.zeros((n, 3), f)
+        self.rad = np.zeros(n, f)
+        self.mass = np.zeros(n, f)
+        self.invm = np.zeros(n, f)
+        self.invI = np.zeros(n, f)
+        self.mat = np.zeros(n, np.int64)
+        self.pid = np.arange(n, dtype=np.int64)
+        self.xref = np.zeros((n, 3), f)
+        self.acc = np.zeros((n, 3), f)  # dissipated energy: normal, tangential, wall
+        self.whist = np.zeros((n if tangent else 1, 6, 3), f)
+        self.ovl = np.zeros(n, f)
+        self.disp2 = np.full(n, np.inf)
+        # cells
+        self.cellid = np.zeros(n, np.int64)
+        self.cell_start = np.zeros(ncell + 1, np.int64)
+        self.order = np.zeros(n, np.int64)
+        self.counts = np.zeros(n, np.int64)
+        self.tmp = np.zeros((n, 3), f)
+        self.itmp = np.zeros(n, np.int64)
+        self.mark = np.full(n, -1, np.int64)
+        # pair list
+        self.nstart = np.zeros(n + 1, np.int64)
+        self.trs = np.zeros(n + 1, np.int64)
+        self.old_start = np.zeros(n + 1, np.int64)
+        self._alloc_pairs(pair_cap if pair_cap is not None else max(16, 8 * n))
+        # bodies
+        self.bpos = np.zeros((nb, 3), f)
+        self.bvel = np.zeros((nb, 3), f)
+        self.bomg = np.zeros((nb, 3), f)
+        self.bfrc = np.zeros((nb, 3), f)
+        self.btrq = np.zeros((nb, 3), f)
+        self.brad = np.zeros(nb, f)
+        self.bmass = np.zeros(nb, f)
+        self.binvm = np.zeros(nb, f)
+        self.binvI = np.zeros(nb, f)
+        self.bmat = np.zeros(nb, np.int64)
+        self.bxref = np.zeros((nb, 3), f)
+        self.bacc = np.zeros((nb, 2), f)
+        self.bid = np.arange(nb, dtype=np.int64)
+        self.bstart = np.zeros(nb + 1, np.int64)
+        self.bold_start = np.zeros(nb + 1, np.int64)
+        self._alloc_cands(cand_cap if nb else 1)
+
+    def _alloc_pairs(self, cap: int):
+        t = self.tangent
+        self.pair_cap = cap
+        self.nj = np.zeros(cap, np.int64)
+        self.trk = np.zeros(cap, np.int64)
+        self.old_j = np.zeros(cap, np.int64)
+        self.pf = np.zeros((cap, 3))
+        self.hist = np.zeros((cap if t else 1, 3))
+        self.old_hist = np.zeros((cap if t else 1, 3))
+        self.pt = np.zeros((cap if t else 1, 3))
+
+    def grow_pairs(self, need: int):
+        """Enlarge the pair arrays, keeping the live list (history included)."""
+        npair = int(self.nstart[self.n])
+        keep = {k: getattr(self, k)[:npair].copy() for k in ("nj", "hist", "old_j", "trk")}
+        self._alloc_pairs(int(need * 1.3) + 64)
+        for k, v in keep.items():
+            if getattr(self, k).shape[0] >= v.shape[0]:
+                getattr(self, k)[: v.shape[0]] = v
+
+    def _alloc_cands(self, cap: int):
+        t = self.tangent
+        self.cand_cap = cap
+        self.bcand = np.zeros(cap, np.int64)
+        self.bold_cand = np.zeros(cap, np.int64)
+        self.bf = np.zeros((cap, 3))
+        self.bdis = np.zeros((cap, 2))
+        self.bovl = np.zeros(cap)
+        self.bhist = np.zeros((cap if t else 1, 3))
+        self.bold_hist = np.zeros((cap if t else 1, 3))
+        self.bt = np.zeros((cap if t else 1, 3))
+
+    def grow_cands(self, need: int):
+        ncand = int(self.bstart[self.nb]) if self.nb else 0
+        keep = {k: getattr(self, k)[:ncand].copy() for k in ("bcand", "bhist")}
+        self._alloc_cands(int(need * 1.5) + 64)
+        for k, v in keep.items():
+            if getattr(self, k).shape[0] >= v.shape[0]:
+                getattr(self, k)[: v.shape[0]] = v
+
+    def bytes(self) -> int:
+        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
