@@ -81,7 +81,7 @@ class Gravity(_M):
 
 class Time(_M):
     dt: Union[float, Literal["auto"]] = Field("auto", description="time step (s) or 'auto'")
-    safety: float = Field(0.2, gt=0, le=1, description="dt = safety * min(Rayleigh time, Hertz contact time / 10)")
+    safety: float = Field(0.2, gt=0, le=1, description="dt = safety * min(Rayleigh time, Hertz contact time / 5)")
     end: float = Field(0.5, gt=0, description="simulated time to run this stage (s)")
 
     @field_validator("dt")
@@ -107,7 +107,7 @@ class Output(_M):
 class Deposit(_M):
     youngs_modulus: Optional[float] = Field(None, gt=0, description="softened E for the fall (Pa); none: the real E")
     settle_speed: float = Field(0.01, gt=0, description="settled when the largest grain speed is below this (m/s)")
-    settle_ke: float = Field(1e-6, gt=0, description="... and mean KE per grain below this times m g r (-)")
+    settle_ke: float = Field(1e-4, gt=0, description="... and mean KE per grain below this times m g r (-)")
     check_interval: float = Field(0.005, gt=0, description="how often the settling criterion is checked (s)")
     ramp_stages: int = Field(6, ge=1, le=100, description="stages of the modulus ramp from soft to real E")
     ramp_stage_time: float = Field(0.01, gt=0, description="relaxation time per ramp stage (s)")
@@ -344,3 +344,41 @@ def to_toml(data: dict) -> str:
 
     table("", data)
     return "\n".join(out)
+
+
+#: tables a bed passes on to the impact deck that names it (the rest is the impact deck's own)
+INHERITED_FROM_BED = ("box", "particles", "materials", "contact", "walls", "gravity", "neighbour", "guard")
+
+
+def bed_deck_data(bed_path: Path) -> dict:
+    from .io.files import open_cratersim
+    from .errors import FileFormatError
+    try:
+        f = open_cratersim(bed_path, kinds=("bed",))
+    except FileFormatError as exc:
+        raise DeckError(f"impact.bed: {exc}") from None
+    with f:
+        text = f.attrs["deck"]
+    return tomllib.loads(text)
+
+
+def load_deck_any(path: str | Path, overrides: list[str] | None = None) -> tuple[Deck, str]:
+    """Load a bed or impact deck.  An impact deck ([impact].bed) inherits the bed's tables
+    INHERITED_FROM_BED, under its own values.  Returns the deck and its resolved TOML text."""
+    path = Path(path)
+    data = apply_overrides(read_toml(path), overrides or [])
+    imp = data.get("impact")
+    if isinstance(imp, dict) and isinstance(imp.get("bed"), str):
+        bed = Path(imp["bed"])
+        if not bed.is_absolute():
+            bed = (path.parent / bed)
+        if not bed.exists():
+            raise DeckError(f"{path}: impact.bed = {imp['bed']!r}: no such bed file ({bed}); "
+                            f"make it with `cratersim deposit BED_DECK -o {imp['bed']}`")
+        base = {k: v for k, v in bed_deck_data(bed).items() if k in INHERITED_FROM_BED}
+        data = deep_merge(base, data)
+        data["impact"]["bed"] = str(bed.resolve())
+        if "projectile" not in data:
+            data["projectile"] = {}
+    deck = validate(data, str(path))
+    return deck, to_toml(deck.model_dump(mode="json", exclude_none=True))

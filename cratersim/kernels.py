@@ -42,11 +42,12 @@ OVERLAP = 4
 
 
 @njit(inline="always", **JIT)
-def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, mu, dt, h, k, tangent):
+def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, alpha_t, mu, dt, h, k, tangent):
     """Hertz spring-dashpot + Coulomb slider for one contact (model.md eqs. 1-8).
 
     n points from i to j, dn > 0 the overlap, v the contact-point velocity of j relative
-    to i.  Returns the force on i, the energy dissipated in the normal and tangential
+    to i.  alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: tangential
+    (eta_s = alpha_t sqrt(m* k_s)), the paper's eq. 8 in both damping models, see physics/contact.py.  Returns the force on i, the energy dissipated in the normal and tangential
     parts this step, and updates the history row h[k] in place.
     """
     sq = math.sqrt(reff * dn)
@@ -105,7 +106,7 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, mu, dt, h,
             gy = ks * hy
             gz = ks * hz
         else:
-            eta = alpha * math.sqrt(meff * ks)
+            eta = alpha_t * math.sqrt(meff * ks)
             gx = sx + eta * tx
             gy = sy + eta * ty
             gz = sz + eta * tz
@@ -505,7 +506,7 @@ def pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, p
             mtj = mat[j]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
                 nx, ny, nz, dn, reff, meff, vx, vy, vz, est[mti, mtj], ktr[mti, mtj],
-                alph[mti, mtj], mu[mti, mtj], dt, hist, k, tangent)
+                alph[mti, mtj, 0], alph[mti, mtj, 1], mu[mti, mtj], dt, hist, k, tangent)
             fxi += fx
             fyi += fy
             fzi += fz
@@ -620,7 +621,7 @@ def wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, i
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-                nx, ny, nz, dn, ri, mi, vx, vy, vz, estw[m], ktrw[m], alphw[m], muw[m], dt,
+                nx, ny, nz, dn, ri, mi, vx, vy, vz, estw[m], ktrw[m], alphw[m, 0], alphw[m, 1], muw[m], dt,
                 hrow, w, tangent)
             frc[i, 0] += fx
             frc[i, 1] += fy
@@ -686,7 +687,7 @@ def body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bm
             mb_ = bmat[b]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
                 nx, ny, nz, dn, reff, meff, vx, vy, vz, est[mi_, mb_], ktr[mi_, mb_],
-                alph[mi_, mb_], mu[mi_, mb_], dt, bhist, k, tangent)
+                alph[mi_, mb_, 0], alph[mi_, mb_, 1], mu[mi_, mb_], dt, bhist, k, tangent)
             bf[k, 0] = fx
             bf[k, 1] = fy
             bf[k, 2] = fz
@@ -1018,3 +1019,31 @@ def contacts_per_grain(pos, rad, nstart, nj, counts_out):
             if d2 < rs * rs:
                 counts_out[i] += 1
                 counts_out[j] += 1
+
+
+@njit(**JIT)
+def voxel_fill(pos, rad, lo, hi, nv, mask):
+    """Mark voxels (centres) of the box [lo, hi] that lie inside any sphere (serial)."""
+    h0 = (hi[0] - lo[0]) / nv[0]
+    h1 = (hi[1] - lo[1]) / nv[1]
+    h2 = (hi[2] - lo[2]) / nv[2]
+    for i in range(pos.shape[0]):
+        r = rad[i]
+        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+        if x + r < lo[0] or x - r > hi[0] or y + r < lo[1] or y - r > hi[1] or z + r < lo[2] or z - r > hi[2]:
+            continue
+        a0 = max(0, int((x - r - lo[0]) / h0))
+        a1 = min(nv[0] - 1, int((x + r - lo[0]) / h0))
+        b0 = max(0, int((y - r - lo[1]) / h1))
+        b1 = min(nv[1] - 1, int((y + r - lo[1]) / h1))
+        c0 = max(0, int((z - r - lo[2]) / h2))
+        c1 = min(nv[2] - 1, int((z + r - lo[2]) / h2))
+        r2 = r * r
+        for a in range(a0, a1 + 1):
+            px = lo[0] + (a + 0.5) * h0 - x
+            for b in range(b0, b1 + 1):
+                py = lo[1] + (b + 0.5) * h1 - y
+                for c in range(c0, c1 + 1):
+                    pz = lo[2] + (c + 0.5) * h2 - z
+                    if px * px + py * py + pz * pz <= r2:
+                        mask[a, b, c] = 1

@@ -11,7 +11,7 @@ import numpy as np
 
 from . import kernels as K
 from .errors import StabilityError
-from .physics.contact import damping_alpha, effective_modulus, shear_ratio, rayleigh_time, hertz_contact_time
+from .physics.contact import alpha_paper, damping_alpha, effective_modulus, shear_ratio, rayleigh_time, hertz_contact_time
 from .state import State
 
 WALL_NAMES = ("x-", "x+", "y-", "y+", "floor", "lid")
@@ -44,7 +44,7 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
     E = np.array([E_override.get(n, m.youngs_modulus) for n, m in zip(names, mats)])
     nu = np.array([m.poisson_ratio for m in mats])
     rho = np.array([m.density for m in mats])
-    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm)); mu = np.zeros((nm, nm))
+    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm, 2)); mu = np.zeros((nm, nm))
     e_pair = np.zeros((nm, nm))
     model = deck.contact.damping
     for a in range(nm):
@@ -52,11 +52,12 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
             e, m_ = deck.pair_coefficients(names[a], names[b])
             est[a, b] = effective_modulus(E[a], nu[a], E[b], nu[b])
             ktr[a, b] = shear_ratio(nu[a], nu[b])
-            alph[a, b] = damping_alpha(e, model)
+            alph[a, b, 0] = damping_alpha(e, model)
+            alph[a, b, 1] = alpha_paper(e)
             mu[a, b] = m_
             e_pair[a, b] = e
     w = deck.walls
-    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros(nm); muw = np.zeros(nm)
+    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros((nm, 2)); muw = np.zeros(nm)
     for a in range(nm):
         if w.material is None:
             estw[a] = effective_modulus(E[a], nu[a], None, None)
@@ -66,7 +67,8 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
             Ew = E_override.get(w.material, wm.youngs_modulus)
             estw[a] = effective_modulus(E[a], nu[a], Ew, wm.poisson_ratio)
             ktrw[a] = shear_ratio(nu[a], wm.poisson_ratio)
-        alphw[a] = damping_alpha(w.restitution, model)
+        alphw[a, 0] = damping_alpha(w.restitution, model)
+        alphw[a, 1] = alpha_paper(w.restitution)
         muw[a] = w.friction
     return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model)
 
@@ -83,11 +85,11 @@ class StepLimits:
 
 def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
               body: tuple[float, float, int] | None = None) -> StepLimits:
-    """dt = safety * min(t_Rayleigh, t_Hertz(v_max) / 10)  (model.md sec. 6).
+    """dt = safety * min(t_Rayleigh, t_Hertz(v_max) / 5)  (model.md sec. 6).
 
     t_Hertz is the elastic Hertz contact duration at the largest expected closing speed,
     for grain-grain and (with a body of radius rb, mass mb, material mb_mat) grain-body.
-    Dividing it by 10 makes safety=0.2 resolve the fastest contact with 50 steps.
+    Dividing it by 5 makes safety=0.2 resolve the fastest contact with at least 25 steps.
     """
     g = grain_mat
     tR = rayleigh_time(rmin, tables.rho[g], tables.E[g], tables.nu[g])
@@ -100,9 +102,9 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
     s = deck.time.safety
     if deck.time.dt != "auto":
         return StepLimits(tR, tc, v_max, float(deck.time.dt), "deck (time.dt)", s)
-    if tR <= tc / 10:
+    if tR <= tc / 5:
         return StepLimits(tR, tc, v_max, s * tR, "Rayleigh time", s)
-    return StepLimits(tR, tc, v_max, s * tc / 10, f"Hertz contact time at {v_max:.3g} m/s", s)
+    return StepLimits(tR, tc, v_max, s * tc / 5, f"Hertz contact time at {v_max:.3g} m/s", s)
 
 
 class Simulation:

@@ -7,7 +7,11 @@ the per-pair work happens in cratersim.kernels.
 Normal force (secant Hertz stiffness at the current overlap d):
     k_n   = (4/3) E* sqrt(R* d)              f_el = k_n d = (4/3) E* sqrt(R*) d^(3/2)
     eta_n = alpha sqrt(m* k_n)               f_n  = max(0, f_el + eta_n v_closing)
-Tangential: k_s = k_n / (2 (1 + nu)), eta_s = alpha sqrt(m* k_s).
+Tangential: k_s = k_n / (2 (1 + nu)), eta_s = alpha_t sqrt(m* k_s) with alpha_t = alpha_paper(e)
+in both damping models: the tangential spring is not Hertzian in its own displacement, so the
+linear-oscillator formula (eq. 8) is the paper's and the natural one; it also keeps the
+tangential dashpot stable (alpha_t <= 2), where the calibrated normal alpha for e -> 0 (about
+10.7) acting on the 2/7 m effective mass of a rolling sphere would not be at dt ~ t_c / 25.
 
 alpha is the damping multiplier:
   * "paper":      alpha = 2 / sqrt(1 + (pi / ln e)^2)    (eq. 8, exact for a *linear* spring)

@@ -1,0 +1,57 @@
+"""`cratersim check`: the resolved deck and the numbers it implies."""
+from __future__ import annotations
+
+import math
+
+from .physics.contact import hertz_peak_overlap
+
+
+def bytes_per_grain(tangent: bool, nb: int = 0) -> float:
+    from .state import State
+    n = 2000
+    return State(n, nb, tangent, 1).bytes() / n
+
+
+def derived(deck) -> list[tuple[str, str]]:
+    from .stages.deposit import plan
+    rows = []
+    n = deck.n_grains
+    if deck.impact is None:
+        pl = plan(deck)
+        lf, lr = pl["limits_fall"], pl["limits_real"]
+        rows += [("stage", "deposit"), ("grains", f"{n}"),
+                 ("largest expected closing speed", f"{lf.v_max:.3g} m/s (free fall from {pl['fall_top']:.3g} m)"),
+                 ("Rayleigh time (fall modulus)", f"{lf.rayleigh:.4g} s"),
+                 ("Hertz contact time at that speed", f"{lf.hertz:.4g} s"),
+                 ("dt for the fall", f"{lf.dt:.4g} s, set by {lf.limit} x safety {lf.safety:g}"),
+                 ("dt at the real modulus", f"{lr.dt:.4g} s, set by {lr.limit}")]
+        tangent = deck.contact.friction > 0 or deck.walls.friction > 0
+        steps = deck.time.end / lf.dt
+    else:
+        from .stages.impact import plan_impact
+        ip = plan_impact(deck)
+        lim = ip["limits"]
+        rows += [("stage", "impact"), ("bed", deck.impact.bed), ("grains", f"{ip['n']}"),
+                 ("projectile", f"a = {deck.projectile.radius:g} m, m = {ip['m_p']:.4g} kg, U = "
+                                f"{deck.projectile.velocity:g} m/s, angle {deck.projectile.angle:g} deg"),
+                 ("pi_2 = 3.22 g a / U^2", f"{ip['pi2']:.4g}"),
+                 ("Rayleigh time", f"{lim.rayleigh:.4g} s"),
+                 ("Hertz contact time at U (grain-projectile)", f"{lim.hertz:.4g} s"),
+                 ("dt", f"{lim.dt:.4g} s, set by {lim.limit} x safety {lim.safety:g}"),
+                 ("expected peak projectile overlap", f"{ip['overlap_ratio']:.3g} of a grain radius "
+                                                      f"(limit impact.max_overlap = {deck.impact.max_overlap:g})")]
+        tangent = deck.contact.friction > 0 or deck.walls.friction > 0
+        steps = deck.time.end / lim.dt
+    bpg = bytes_per_grain(tangent)
+    rows += [("steps to time.end", f"{steps:.4g}"),
+             ("particle-steps", f"{steps * n:.3g}"),
+             ("memory estimate", f"{bpg * n / 1e6:.1f} MB ({bpg:.0f} bytes per grain)"),
+             ("friction and rotation", "on" if tangent else "off (mu = 0: no history, no rotation)"),
+             ("gravity", f"{deck.gravity.g:g} m/s^2" if deck.gravity.g > 0 else "off")]
+    return rows
+
+
+def report(deck, text: str, con):
+    con.print("# resolved deck")
+    con.print(text, markup=False)
+    con.table("derived", derived(deck))

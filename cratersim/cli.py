@@ -1,0 +1,151 @@
+"""cratersim command line (typer).  Thin: each command imports its stage only when it runs,
+so `cratersim --help` compiles no kernel and imports neither numpy nor h5py."""
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  help="DEM simulation of impacts into granular beds (Wada, Senshu & Matsui): "
+                       "deposit a bed, fire a projectile, analyse the crater and ejecta.")
+
+SET_HELP = "override a deck key, e.g. --set contact.friction=0.3 (repeatable)"
+
+
+def _setup(threads: Optional[int], quiet: bool):
+    if threads is not None:
+        if threads < 1:
+            _fail(f"--threads {threads}: must be >= 1", 2)
+        os.environ["NUMBA_NUM_THREADS"] = str(threads)
+    from .console import Console
+    return Console(quiet=quiet)
+
+
+def _fail(msg: str, code: int):
+    from .console import Console
+    Console().error(msg)
+    raise typer.Exit(code)
+
+
+def _guard(fn):
+    """Run fn, turning user errors into a message and an exit status, never a traceback."""
+    from .errors import CratersimError
+    try:
+        return fn()
+    except CratersimError as exc:
+        _fail(str(exc), exc.exit_code)
+    except KeyboardInterrupt:
+        _fail("interrupted", 130)
+
+
+def _load(deck_path: Path, sets: List[str]):
+    from .deck import load_deck_any
+    return load_deck_any(deck_path, sets)
+
+
+@app.command()
+def check(deck: Path = typer.Argument(..., help="deck file (TOML)"),
+          set_: List[str] = typer.Option([], "--set", help=SET_HELP),
+          quiet: bool = typer.Option(False, "--quiet", "-q", help="print only errors")):
+    """Validate a deck; print the resolved deck and what it implies (time scales, dt, memory)."""
+    con = _setup(None, quiet)
+
+    def go():
+        from .checkdeck import report
+        d, text = _load(deck, set_)
+        report(d, text, con)
+    _guard(go)
+
+
+@app.command()
+def deposit(deck: Path = typer.Argument(..., help="bed deck (TOML)"),
+            output: Path = typer.Option(Path("bed.h5"), "--output", "-o", help="bed file to write"),
+            set_: List[str] = typer.Option([], "--set", help=SET_HELP),
+            force: bool = typer.Option(False, "--force", help="overwrite an existing output"),
+            until: Optional[float] = typer.Option(None, "--until", help="stop at this simulated time (s), checkpointed"),
+            threads: Optional[int] = typer.Option(None, "--threads", help="numba threads (default: all cores)"),
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress, no tables")):
+    """Place grains, let them fall and settle into a bed; write OUTPUT (and OUTPUT.ckpt while running)."""
+    con = _setup(threads, quiet)
+
+    def go():
+        d, text = _load(deck, set_)
+        from .stages.deposit import run_deposit
+        run_deposit(d, text, output, con, force=force, until=until)
+    _guard(go)
+
+
+@app.command()
+def impact(deck: Path = typer.Argument(..., help="impact deck (TOML) naming a bed file in [impact].bed"),
+           output: Path = typer.Option(Path("run.h5"), "--output", "-o", help="output file to write"),
+           set_: List[str] = typer.Option([], "--set", help=SET_HELP),
+           force: bool = typer.Option(False, "--force", help="overwrite an existing output"),
+           until: Optional[float] = typer.Option(None, "--until", help="stop at this simulated time (s), checkpointed"),
+           threads: Optional[int] = typer.Option(None, "--threads", help="numba threads (default: all cores)"),
+           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress, no tables")):
+    """Fire the projectile into a settled bed; write snapshots, energy budget, ejecta record."""
+    con = _setup(threads, quiet)
+
+    def go():
+        d, text = _load(deck, set_)
+        from .stages.impact import run_impact
+        run_impact(d, text, output, con, force=force, until=until)
+    _guard(go)
+
+
+@app.command()
+def restart(checkpoint: Path = typer.Argument(..., help="checkpoint file (OUTPUT.ckpt)"),
+            until: Optional[float] = typer.Option(None, "--until", help="stop again at this simulated time (s)"),
+            threads: Optional[int] = typer.Option(None, "--threads", help="numba threads"),
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress, no tables")):
+    """Continue a run from its checkpoint (needs nothing else); continues its output file."""
+    con = _setup(threads, quiet)
+
+    def go():
+        from .restart import restart as do
+        do(checkpoint, con, until=until)
+    _guard(go)
+
+
+@app.command()
+def analyse(files: List[Path] = typer.Argument(..., help="impact output files (one run or many)"),
+            outdir: Optional[Path] = typer.Option(None, "--outdir", "-d", help="where summary.json and figures go (default: beside the first file)"),
+            plots: bool = typer.Option(True, "--plots/--no-plots", help="write PNG figures (needs matplotlib)"),
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no tables")):
+    """Crater depth and radius over time, pi-scaling, ejecta speeds, Z-model: table, JSON, figures."""
+    con = _setup(None, quiet)
+
+    def go():
+        from .analysis.report import analyse_files, print_summary
+        od = outdir or (files[0].parent / (files[0].stem + "_analysis"))
+        summary = analyse_files([str(f) for f in files], str(od), plots=plots)
+        if not quiet:
+            print_summary(summary, con.rc)
+        con.print(f"summary: {Path(od) / 'summary.json'}")
+    _guard(go)
+
+
+@app.command()
+def demo(outdir: Path = typer.Option(Path("demo"), "--outdir", "-d", help="where the demo files go"),
+         force: bool = typer.Option(False, "--force", help="overwrite earlier demo files"),
+         threads: Optional[int] = typer.Option(None, "--threads", help="numba threads"),
+         quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress")):
+    """Deposit + impact + analyse on the small built-in scene (a few minutes)."""
+    con = _setup(threads, quiet)
+
+    def go():
+        from .demo import run_demo
+        run_demo(outdir, con, force=force)
+    _guard(go)
+
+
+def main():  # pragma: no cover
+    app()
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,250 @@
+"""HDF5 output files and checkpoints (layout: cratersim.io.schema)."""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..errors import FileFormatError, OutputExistsError
+from .schema import ENERGY_COLUMNS, FORMAT, FORMAT_VERSION
+
+
+def _root_attrs(f, kind: str, deck_text: str):
+    f.attrs["format"] = FORMAT
+    f.attrs["format_version"] = FORMAT_VERSION
+    f.attrs["kind"] = kind
+    f.attrs["code_version"] = __version__
+    f.attrs["created"] = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+    f.attrs["deck"] = deck_text
+
+
+def check_new_output(path: Path, force: bool):
+    path = Path(path)
+    if path.exists() and not force:
+        raise OutputExistsError(f"{path} exists: not overwriting it (pass --force to replace it, or -o another name)")
+    if not path.parent.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+
+
+def open_cratersim(path, kinds=None, mode="r"):
+    """Open a cratersim HDF5 file, refusing truncated, foreign or future files."""
+    path = Path(path)
+    if not path.exists():
+        raise FileFormatError(f"{path}: no such file")
+    try:
+        f = h5py.File(path, mode)
+    except OSError as exc:
+        raise FileFormatError(f"{path}: not a readable HDF5 file (truncated or foreign?): {exc}") from None
+    fmt = f.attrs.get("format")
+    if isinstance(fmt, bytes):
+        fmt = fmt.decode()
+    if fmt != FORMAT:
+        f.close()
+        raise FileFormatError(f"{path}: not a cratersim file (root attribute format = {fmt!r})")
+    ver = int(f.attrs.get("format_version", -1))
+    if ver != FORMAT_VERSION:
+        f.close()
+        raise FileFormatError(f"{path}: format version {ver}; this cratersim reads version {FORMAT_VERSION}")
+    kind = f.attrs.get("kind")
+    if kinds is not None and kind not in kinds:
+        f.close()
+        raise FileFormatError(f"{path}: a {kind!r} file; expected {' or '.join(kinds)}")
+    return f
+
+
+class Output:
+    """The run's output file: snapshots, energy, and stage-specific groups, appended as it runs."""
+
+    def __init__(self, path, kind, deck_text, n, radius, material, material_names, force=False, resume=None):
+        self.path = Path(path)
+        if resume is None:
+            check_new_output(self.path, force)
+            tmp = self.path.with_name(self.path.name + ".part")
+            f = h5py.File(tmp, "w")
+            _root_attrs(f, kind, deck_text)
+            g = f.create_group("grains")
+            g["id"] = np.arange(n, dtype=np.int64)
+            g["radius"] = radius
+            g["material"] = material
+            g.attrs["material_names"] = np.array(material_names, dtype="S")
+            s = f.create_group("snapshots")
+            s.create_dataset("time", (0,), maxshape=(None,), dtype="f8")
+            s.create_dataset("step", (0,), maxshape=(None,), dtype="i8")
+            chunk = (1, n, 3)
+            s.create_dataset("pos", (0, n, 3), maxshape=(None, n, 3), dtype="f8", chunks=chunk)
+            s.create_dataset("vel", (0, n, 3), maxshape=(None, n, 3), dtype="f8", chunks=chunk)
+            e = f.create_group("energy")
+            e.create_dataset("time", (0,), maxshape=(None,), dtype="f8")
+            for c in ENERGY_COLUMNS:
+                e.create_dataset(c, (0,), maxshape=(None,), dtype="f8")
+            f.close()
+            os.replace(tmp, self.path)
+            self.f = h5py.File(self.path, "a")
+        else:
+            self.f = open_cratersim(self.path, mode="a")
+            # drop whatever was appended after the checkpoint
+            self._truncate("snapshots", int(resume["n_snapshots"]))
+            self._truncate("energy", int(resume["n_energy"]))
+            for grp, cnt in resume.get("extra_counts", {}).items():
+                if grp in self.f:
+                    self._truncate(grp, int(cnt))
+
+    def _truncate(self, group, count):
+        g = self.f[group]
+        for name, ds in g.items():
+            if isinstance(ds, h5py.Dataset) and ds.maxshape and ds.maxshape[0] is None:
+                ds.resize(count, axis=0)
+
+    def counts(self) -> dict:
+        return {"n_snapshots": int(self.f["snapshots/time"].shape[0]),
+                "n_energy": int(self.f["energy/time"].shape[0])}
+
+    def snapshot(self, t, step, pos, vel):
+        s = self.f["snapshots"]
+        k = s["time"].shape[0]
+        for name in ("time", "step", "pos", "vel"):
+            s[name].resize(k + 1, axis=0)
+        s["time"][k] = t
+        s["step"][k] = step
+        s["pos"][k] = pos
+        s["vel"][k] = vel
+        self.f.flush()
+
+    def energy(self, row: dict):
+        e = self.f["energy"]
+        k = e["time"].shape[0]
+        e["time"].resize(k + 1, axis=0)
+        e["time"][k] = row["t"]
+        for c in ENERGY_COLUMNS:
+            e[c].resize(k + 1, axis=0)
+            e[c][k] = row[c]
+
+    def append_rows(self, group, rows: dict):
+        """Append to (creating if needed) resizable datasets group/name."""
+        g = self.f.require_group(group)
+        for name, val in rows.items():
+            val = np.asarray(val)
+            if name not in g:
+                g.create_dataset(name, (0,) + val.shape, maxshape=(None,) + val.shape, dtype=val.dtype)
+            ds = g[name]
+            k = ds.shape[0]
+            ds.resize(k + 1, axis=0)
+            ds[k] = val
+
+    def table(self, group, name, data):
+        g = self.f.require_group(group)
+        if name in g:
+            del g[name]
+        g[name] = data
+
+    def attrs(self, group, **kw):
+        g = self.f.require_group(group) if group else self.f
+        for k, v in kw.items():
+            g.attrs[k] = v
+
+    def close(self):
+        if self.f:
+            self.f.close()
+            self.f = None
+
+
+# ---- checkpoints ------------------------------------------------------------------------
+
+STATE_EXTRA = ("whist", "disp2")
+
+
+def save_state(g, sim):
+    """The full state, in its current order, so that a restart is bitwise exact."""
+    s = sim.state
+    from ..state import BODY_ARRAYS, GRAIN_ARRAYS
+    for k in GRAIN_ARRAYS + STATE_EXTRA + BODY_ARRAYS:
+        g[k] = getattr(s, k)
+    npair = int(s.nstart[s.n])
+    g["nstart"] = s.nstart
+    g["nj"] = s.nj[:npair]
+    g["hist"] = s.hist[:npair] if s.tangent else s.hist
+    g["bstart"] = s.bstart
+    ncand = int(s.bstart[s.nb]) if s.nb else 0
+    g["bcand"] = s.bcand[:ncand]
+    g["bhist"] = s.bhist[:ncand] if s.tangent else s.bhist
+    g["fp"] = sim.fp
+    g["ip"] = sim.ip
+    g.attrs["n"] = s.n
+    g.attrs["nb"] = s.nb
+    g.attrs["tangent"] = int(s.tangent)
+    g.attrs["ncell"] = int(s.cell_start.shape[0] - 1)
+    g.attrs["step"] = sim.step
+    g.attrs["step0"] = sim.step0
+    g.attrs["t0"] = sim.t0
+    g.attrs["dt"] = sim.dt
+    g.attrs["skin"] = sim.skin_abs
+    g.attrs["work_modulus"] = sim.work_modulus
+    g.attrs["E_override"] = json.dumps(getattr(sim, "E_override", {}))
+
+
+def load_state(g, deck):
+    """Rebuild a Simulation from a /state group."""
+    from ..scene import material_names
+    from ..solver import Simulation, build_tables
+    from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
+    E_override = json.loads(g.attrs.get("E_override", "{}"))
+    tables = build_tables(deck, material_names(deck), E_override)
+    n, nb = int(g.attrs["n"]), int(g.attrs["nb"])
+    sim = Simulation.__new__(Simulation)
+    sim.deck = deck
+    sim.tables = tables
+    sim.E_override = E_override
+    sim.tangent = bool(g.attrs["tangent"])
+    sim.fp = g["fp"][...].copy()
+    sim.ip = g["ip"][...].copy()
+    sim.grid = tuple(int(x) for x in sim.ip[0:3])
+    sim.info = np.zeros(2)
+    npair = int(g["nj"].shape[0])
+    ncand = int(g["bcand"].shape[0])
+    st = State(n, nb, sim.tangent, int(g.attrs["ncell"]), pair_cap=max(16, int(npair * 1.3) + 64),
+               cand_cap=max(256, int(ncand * 1.5) + 64))
+    for k in GRAIN_ARRAYS + STATE_EXTRA + BODY_ARRAYS:
+        getattr(st, k)[...] = g[k][...]
+    st.nstart[...] = g["nstart"][...]
+    st.nj[:npair] = g["nj"][...]
+    if sim.tangent:
+        st.hist[:npair] = g["hist"][...]
+        st.bhist[:ncand] = g["bhist"][...]
+    st.bstart[...] = g["bstart"][...]
+    st.bcand[:ncand] = g["bcand"][...]
+    from .. import kernels as K
+    K._transpose(st.nstart, st.nj, n, st.trs, st.trk)
+    sim.state = st
+    sim.step = int(g.attrs["step"])
+    sim.step0 = int(g.attrs["step0"])
+    sim.t0 = float(g.attrs["t0"])
+    sim.dt = float(g.attrs["dt"])
+    sim.skin_abs = float(g.attrs["skin"])
+    sim.work_modulus = float(g.attrs["work_modulus"])
+    sim.primed = True
+    return sim
+
+
+def write_checkpoint(path, sim, progress: dict, deck_text: str, stage: str):
+    """Atomically: write <path>.tmp, then rename over <path>."""
+    path = Path(path)
+    tmp = path.with_name(path.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        _root_attrs(f, "checkpoint", deck_text)
+        f.attrs["stage"] = stage
+        save_state(f.create_group("state"), sim)
+        f.attrs["progress"] = json.dumps(progress)
+    os.replace(tmp, path)
+
+
+def read_checkpoint(path):
+    f = open_cratersim(path, kinds=("checkpoint",))
+    if "state" not in f or "progress" not in f.attrs:
+        f.close()
+        raise FileFormatError(f"{path}: checkpoint has no state (truncated?)")
+    return f

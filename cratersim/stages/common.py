@@ -1,0 +1,169 @@
+"""What every stage shares: the chunked run loop with its observers (snapshots, energy budget,
+checkpoints, progress, signals, the energy guard)."""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import Interrupted, StabilityError
+from ..io.files import write_checkpoint
+
+
+class Runner:
+    """Advance a Simulation to target times, firing observers on their schedules.
+
+    Schedules are simulated times kept in `progress` (a JSON-able dict saved with every
+    checkpoint) so that a restarted run fires them exactly as the uninterrupted one.
+    """
+
+    def __init__(self, sim, out, progress: dict, deck_text: str, stage: str, ckpt_path: Path,
+                 console, until: float | None = None, extra_counts=None):
+        self.sim = sim
+        self.out = out
+        self.p = progress
+        self.deck_text = deck_text
+        self.stage = stage
+        self.ckpt_path = Path(ckpt_path)
+        self.console = console
+        self.until = until
+        self.extra_counts = extra_counts or (lambda: {})
+        d = sim.deck.output
+        self.snap_dt = d.interval
+        self.energy_dt = d.energy_interval or d.interval / 10.0
+        self.ckpt_dt = d.checkpoint_interval
+        self.ckpt_wall = d.checkpoint_wall
+        self.p.setdefault("next_snapshot", 0.0)
+        self.p.setdefault("next_energy", 0.0)
+        self.p.setdefault("next_ckpt", self.ckpt_dt if self.ckpt_dt > 0 else math.inf)
+        self.p.setdefault("energy_ref", None)
+        self.p.setdefault("wall_elapsed", 0.0)
+        self.p.setdefault("steps_run", 0)
+        self.hooks = []  # callables(runner) fired every chunk (ejecta, ...)
+        self.interrupted = None
+        self._last_ckpt_wall = _time.monotonic()
+        self._t_wall0 = _time.monotonic()
+        self.chunk = 16
+        self.ps_rate = 0.0
+
+    # -- signals ---------------------------------------------------------------------
+    def __enter__(self):
+        self._old = {}
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._on_signal)
+            except ValueError:  # not the main thread
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, h in self._old.items():
+            signal.signal(sig, h)
+        return False
+
+    def _on_signal(self, signum, frame):
+        self.interrupted = signal.Signals(signum).name
+
+    # -- observers -------------------------------------------------------------------
+    def observe(self, force_all=False):
+        sim, p = self.sim, self.p
+        t = sim.time
+        half = 0.5 * sim.dt
+        if self.out is not None and sim.deck.output.snapshots and (t >= p["next_snapshot"] - half or force_all):
+            self.out.snapshot(t, sim.step, sim.by_id("pos"), sim.by_id("vel"))
+            while p["next_snapshot"] <= t + half:
+                p["next_snapshot"] += self.snap_dt
+        if t >= p["next_energy"] - half or force_all:
+            row = sim.energies()
+            self._guard(row)
+            if self.out is not None:
+                self.out.energy(row)
+            while p["next_energy"] <= t + half:
+                p["next_energy"] += self.energy_dt
+
+    def _guard(self, row):
+        """Total energy must not grow beyond its sources (model work and nothing else)."""
+        p = self.p
+        if p["energy_ref"] is None:
+            p["energy_ref"] = [row["total"], row["kinetic"] + row["rotational"] + row["elastic_normal"]
+                               + row["elastic_tangential"], row["potential"]]
+            return
+        tot0, mech0, pe0 = p["energy_ref"]
+        scale = max(mech0, row["kinetic"] + row["rotational"] + row["elastic_normal"]
+                    + row["elastic_tangential"]) + abs(row["potential"] - pe0) + 1e-300
+        grow = row["total"] - tot0
+        if not np.isfinite(row["total"]) or grow > self.sim.deck.guard.energy_growth * max(scale, abs(mech0)):
+            sim = self.sim
+            raise StabilityError(
+                f"stability guard at t = {sim.time:.6g} s (step {sim.step}): total energy grew by {grow:.3g} J "
+                f"with no source ({grow / scale:.2%} of the mechanical energy in play, limit guard.energy_growth = "
+                f"{sim.deck.guard.energy_growth:g}). The time step dt = {sim.dt:.3g} s does not resolve the contacts: "
+                f"lower time.safety (now {sim.deck.time.safety:g}) or set time.dt to {sim.dt / 4:.3g} s or less.")
+
+    def reset_energy_reference(self):
+        self.p["energy_ref"] = None
+
+    def checkpoint(self):
+        prog = dict(self.p)
+        if self.out is not None:
+            self.out.f.flush()
+            prog["out_counts"] = self.out.counts()
+            prog["out_counts"]["extra_counts"] = self.extra_counts()
+        write_checkpoint(self.ckpt_path, self.sim, prog, self.deck_text, self.stage)
+        self._last_ckpt_wall = _time.monotonic()
+
+    # -- the loop --------------------------------------------------------------------
+    def run_until(self, t_end: float, label: str = "", stop=None) -> str:
+        """Run to simulated time t_end.  Returns 'done', 'stopped' (stop() true) or 'until'."""
+        sim, p = self.sim, self.p
+        con = self.console
+        self.observe()
+        task = con.task(label or self.stage, sim.time, t_end)
+        try:
+            while sim.time < t_end - 0.5 * sim.dt:
+                if self.until is not None and sim.time >= self.until - 0.5 * sim.dt:
+                    self.checkpoint()
+                    return "until"
+                targets = [t_end, p["next_snapshot"], p["next_energy"], p["next_ckpt"]]
+                if self.until is not None:
+                    targets.append(self.until)
+                if "next_check" in p:
+                    targets.append(p["next_check"])
+                nxt = min(x for x in targets if x > sim.time + 0.5 * sim.dt) if any(
+                    x > sim.time + 0.5 * sim.dt for x in targets) else t_end
+                nsteps = max(1, int(round((nxt - sim.time) / sim.dt)))
+                nsteps = min(nsteps, self.chunk)
+                w0 = _time.perf_counter()
+                sim.advance(nsteps)
+                w = _time.perf_counter() - w0
+                p["steps_run"] += nsteps
+                # adapt the chunk so that one call takes about a quarter of a second
+                if w > 0:
+                    rate = nsteps / w
+                    self.ps_rate = rate * sim.state.n
+                    self.chunk = int(min(max(1, rate * 0.25), 10 * self.chunk + 1))
+                for h in self.hooks:
+                    h(self)
+                self.observe()
+                if sim.time >= p["next_ckpt"] - 0.5 * sim.dt:
+                    while p["next_ckpt"] <= sim.time + 0.5 * sim.dt:
+                        p["next_ckpt"] += self.ckpt_dt
+                    self.checkpoint()
+                elif self.ckpt_wall > 0 and _time.monotonic() - self._last_ckpt_wall > self.ckpt_wall:
+                    self.checkpoint()
+                con.update(task, sim.time, sim.step, self.ps_rate)
+                if self.interrupted:
+                    self.checkpoint()
+                    raise Interrupted(f"{self.interrupted} at t = {sim.time:.6g} s: checkpoint written to "
+                                      f"{self.ckpt_path}; continue with `cratersim restart {self.ckpt_path}`")
+                if stop is not None and "next_check" in p and sim.time >= p["next_check"] - 0.5 * sim.dt:
+                    p["next_check"] += p["check_dt"]
+                    if stop():
+                        return "stopped"
+        finally:
+            con.finish(task)
+        return "done"
