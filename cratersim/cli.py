@@ -10,6 +10,7 @@ from typing import List, Optional
 import typer
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  pretty_exceptions_enable=False,
                   help="DEM simulation of impacts into granular beds (Wada, Senshu & Matsui): "
                        "deposit a bed, fire a projectile, analyse the crater and ejecta.")
 
@@ -40,6 +41,13 @@ def _guard(fn):
         _fail(str(exc), exc.exit_code)
     except KeyboardInterrupt:
         _fail("interrupted", 130)
+    except typer.Exit:
+        raise
+    except Exception as exc:  # a bug, not a user error: say so briefly
+        if os.environ.get("CRATERSIM_DEBUG"):
+            raise
+        _fail(f"internal error: {type(exc).__name__}: {exc} (this is a cratersim bug; "
+              f"CRATERSIM_DEBUG=1 shows the traceback)", 1)
 
 
 def _load(deck_path: Path, sets: List[str]):

@@ -19,13 +19,15 @@ class Console:
 
     def print(self, *a, **kw):
         if not self.quiet:
+            kw.setdefault("soft_wrap", True)
             self.rc.print(*a, **kw)
 
     def warn(self, msg: str):
-        self.err.print(f"[yellow]warning:[/yellow] {msg}")
+        self.err.print(f"[yellow]warning:[/yellow] {msg}", soft_wrap=True)
 
     def error(self, msg: str):
-        self.err.print(f"[bold red]error:[/bold red] {msg}", markup=True, highlight=False)
+        from rich.markup import escape
+        self.err.print(f"[bold red]error:[/bold red] {escape(msg)}", highlight=False, soft_wrap=True)
 
     # -- progress ------------------------------------------------------------------------
     def task(self, label: str, t0: float, t_end: float):
@@ -56,7 +58,7 @@ class Console:
                 clock[1] = now
                 el = now - clock[0]
                 self.rc.print(f"{label}: t = {t:.5g} / {t_end:.5g} s, step {step}, {rate:.3g} particle-steps/s, "
-                              f"{el:.0f} s elapsed", highlight=False)
+                              f"{el:.0f} s elapsed", highlight=False, soft_wrap=True)
 
     def finish(self, task):
         if task is None:

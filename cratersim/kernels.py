@@ -42,31 +42,41 @@ OVERLAP = 4
 
 
 @njit(inline="always", **JIT)
-def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, alpha_t, mu, dt, h, k, tangent):
+def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
+             h, k, tangent):
     """Hertz spring-dashpot + Coulomb slider for one contact (model.md eqs. 1-8).
 
-    n points from i to j, dn > 0 the overlap, v the contact-point velocity of j relative
-    to i.  alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: tangential
-    (eta_s = alpha_t sqrt(m* k_s)), the paper's eq. 8 in both damping models, see physics/contact.py.  Returns the force on i, the energy dissipated in the normal and tangential
-    parts this step, and updates the history row h[k] in place.
+    n points from i to j, dn > 0 the overlap.  v: contact-point velocity of j relative to i
+    at the half step (it integrates the tangential displacement, as positions are); u: the
+    same at the full step, predicted as v + dt/2 a_(n-1) (it drives the dashpots and the
+    energy bookkeeping, which is then second order in dt like the integrator).
+    alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: tangential
+    (eta_s = alpha_t sqrt(m* k_s)), see physics/contact.py.
+    Returns the force on i, the tangential force g on i (for torques), the energy dissipated by
+    the normal dashpot this step and the work done on the tangential spring-slider this step
+    (dissipation = that work minus the change of the stored spring energy, see solver).
+    Updates the history row h[k] in place.
     """
     sq = math.sqrt(reff * dn)
     kn = 4.0 / 3.0 * est * sq
     fel = kn * dn
-    vdot = vx * nx + vy * ny + vz * nz
-    vn = -vdot  # closing speed (> 0 approaching)
-    fn = fel + alpha * math.sqrt(meff * kn) * vn
+    udot = ux * nx + uy * ny + uz * nz
+    un = -udot  # closing speed (> 0 approaching)
+    fn = fel + alpha * math.sqrt(meff * kn) * un
     if fn < 0.0:
         fn = 0.0  # no attraction at the end of a contact
-    dis_n = (fn - fel) * vn * dt
+    dis_n = (fn - fel) * un * dt
     fx = -fn * nx
     fy = -fn * ny
     fz = -fn * nz
-    dis_t = 0.0
     if tangent:
+        vdot = vx * nx + vy * ny + vz * nz
         tx = vx - vdot * nx
         ty = vy - vdot * ny
         tz = vz - vdot * nz
+        wx = ux - udot * nx
+        wy = uy - udot * ny
+        wz = uz - udot * nz
         hx = h[k, 0]
         hy = h[k, 1]
         hz = h[k, 2]
@@ -83,7 +93,6 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, alpha_t, m
                 hx *= sc
                 hy *= sc
                 hz *= sc
-        old2 = hx * hx + hy * hy + hz * hz
         hx += tx * dt
         hy += ty * dt
         hz += tz * dt
@@ -107,19 +116,18 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, est, ktr, alpha, alpha_t, m
             gz = ks * hz
         else:
             eta = alpha_t * math.sqrt(meff * ks)
-            gx = sx + eta * tx
-            gy = sy + eta * ty
-            gz = sz + eta * tz
+            gx = sx + eta * wx
+            gy = sy + eta * wy
+            gz = sz + eta * wz
         h[k, 0] = hx
         h[k, 1] = hy
         h[k, 2] = hz
-        new2 = hx * hx + hy * hy + hz * hz
-        dis_t = (gx * tx + gy * ty + gz * tz) * dt - 0.5 * ks * (new2 - old2)
+        work_t = (gx * wx + gy * wy + gz * wz) * dt
         fx += gx
         fy += gy
         fz += gz
-        return fx, fy, fz, gx, gy, gz, dis_n, dis_t
-    return fx, fy, fz, 0.0, 0.0, 0.0, dis_n, dis_t
+        return fx, fy, fz, gx, gy, gz, dis_n, work_t
+    return fx, fy, fz, 0.0, 0.0, 0.0, dis_n, 0.0
 
 
 # ----------------------------------------------------------------------------------------
@@ -312,7 +320,7 @@ def _transpose(nstart, nj, n, trs, trk):
 
 
 @njit(**JIT)
-def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc,
+def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, dv, dw,
             nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -374,7 +382,9 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
     _permute_vec(frc, order, tmp)
     _permute_vec(xref, order, tmp)
     _permute_vec(acc, order, tmp)
+    _permute_vec(dv, order, tmp)
     if tangent:
+        _permute_vec(dw, order, tmp)
         _permute_vec(omg, order, tmp)
         _permute_vec(trq, order, tmp)
         for w in range(whist.shape[1]):
@@ -440,7 +450,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
 # forces
 
 @njit(parallel=True, **JIT)
-def pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
+def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
                 est, ktr, alph, mu, dt, tangent):
     """Row pass: force of each pair on its row owner i; the pair's share for j is kept in pf/pt."""
     n = pos.shape[0]
@@ -495,6 +505,9 @@ def pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, p
             vx = vel[j, 0] - vel[i, 0]
             vy = vel[j, 1] - vel[i, 1]
             vz = vel[j, 2] - vel[i, 2]
+            ux = vx + dv[j, 0] - dv[i, 0]
+            uy = vy + dv[j, 1] - dv[i, 1]
+            uz = vz + dv[j, 2] - dv[i, 2]
             if tangent:
                 # contact point velocities: i at +ri n, j at -rj n
                 wx = -rj * omg[j, 0] - ri * omg[i, 0]
@@ -503,9 +516,15 @@ def pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, p
                 vx += wy * nz - wz * ny
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
+                wx -= rj * dw[j, 0] + ri * dw[i, 0]
+                wy -= rj * dw[j, 1] + ri * dw[i, 1]
+                wz -= rj * dw[j, 2] + ri * dw[i, 2]
+                ux += wy * nz - wz * ny
+                uy += wz * nx - wx * nz
+                uz += wx * ny - wy * nx
             mtj = mat[j]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-                nx, ny, nz, dn, reff, meff, vx, vy, vz, est[mti, mtj], ktr[mti, mtj],
+                nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mti, mtj], ktr[mti, mtj],
                 alph[mti, mtj, 0], alph[mti, mtj, 1], mu[mti, mtj], dt, hist, k, tangent)
             fxi += fx
             fyi += fy
@@ -568,7 +587,7 @@ def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
 
 
 @njit(parallel=True, **JIT)
-def wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
+def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
                 estw, ktrw, alphw, muw, dt, tangent):
     n = pos.shape[0]
     mask = ip[5]
@@ -613,6 +632,9 @@ def wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, i
             vx = -vel[i, 0]
             vy = -vel[i, 1]
             vz = -vel[i, 2]
+            ux = vx - dv[i, 0]
+            uy = vy - dv[i, 1]
+            uz = vz - dv[i, 2]
             if tangent:
                 wx = -ri * omg[i, 0]
                 wy = -ri * omg[i, 1]
@@ -620,8 +642,14 @@ def wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, i
                 vx += wy * nz - wz * ny
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
+                wx -= ri * dw[i, 0]
+                wy -= ri * dw[i, 1]
+                wz -= ri * dw[i, 2]
+                ux += wy * nz - wz * ny
+                uy += wz * nx - wx * nz
+                uz += wx * ny - wy * nx
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-                nx, ny, nz, dn, ri, mi, vx, vy, vz, estw[m], ktrw[m], alphw[m, 0], alphw[m, 1], muw[m], dt,
+                nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, 0], alphw[m, 1], muw[m], dt,
                 hrow, w, tangent)
             frc[i, 0] += fx
             frc[i, 1] += fy
@@ -634,8 +662,8 @@ def wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, i
 
 
 @njit(parallel=True, **JIT)
-def body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bmat, bstart, bcand,
-                bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
+def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
+                bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards."""
     nb = bpos.shape[0]
     for b in range(nb):
@@ -676,6 +704,9 @@ def body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bm
             vx = bvel[b, 0] - vel[i, 0]
             vy = bvel[b, 1] - vel[i, 1]
             vz = bvel[b, 2] - vel[i, 2]
+            ux = vx + bdv[b, 0] - dv[i, 0]
+            uy = vy + bdv[b, 1] - dv[i, 1]
+            uz = vz + bdv[b, 2] - dv[i, 2]
             if tangent:
                 wx = -rb * bomg[b, 0] - ri * omg[i, 0]
                 wy = -rb * bomg[b, 1] - ri * omg[i, 1]
@@ -683,10 +714,16 @@ def body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bm
                 vx += wy * nz - wz * ny
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
+                wx -= rb * bdw[b, 0] + ri * dw[i, 0]
+                wy -= rb * bdw[b, 1] + ri * dw[i, 1]
+                wz -= rb * bdw[b, 2] + ri * dw[i, 2]
+                ux += wy * nz - wz * ny
+                uy += wz * nx - wx * nz
+                uz += wx * ny - wy * nx
             mi_ = mat[i]
             mb_ = bmat[b]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-                nx, ny, nz, dn, reff, meff, vx, vy, vz, est[mi_, mb_], ktr[mi_, mb_],
+                nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mi_, mb_], ktr[mi_, mb_],
                 alph[mi_, mb_, 0], alph[mi_, mb_, 1], mu[mi_, mb_], dt, bhist, k, tangent)
             bf[k, 0] = fx
             bf[k, 1] = fy
@@ -703,22 +740,28 @@ def body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bm
 # integration
 
 @njit(parallel=True, **JIT)
-def kick_drift(pos, vel, omg, frc, trq, invm, invI, xref, dt, tangent, disp2):
+def kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2):
     n = pos.shape[0]
     h = 0.5 * dt
     for i in prange(n):
         a = h * invm[i]
-        vel[i, 0] += a * frc[i, 0]
-        vel[i, 1] += a * frc[i, 1]
-        vel[i, 2] += a * frc[i, 2]
+        dv[i, 0] = a * frc[i, 0]
+        dv[i, 1] = a * frc[i, 1]
+        dv[i, 2] = a * frc[i, 2]
+        vel[i, 0] += dv[i, 0]
+        vel[i, 1] += dv[i, 1]
+        vel[i, 2] += dv[i, 2]
         pos[i, 0] += dt * vel[i, 0]
         pos[i, 1] += dt * vel[i, 1]
         pos[i, 2] += dt * vel[i, 2]
         if tangent:
             b = h * invI[i]
-            omg[i, 0] += b * trq[i, 0]
-            omg[i, 1] += b * trq[i, 1]
-            omg[i, 2] += b * trq[i, 2]
+            dw[i, 0] = b * trq[i, 0]
+            dw[i, 1] = b * trq[i, 1]
+            dw[i, 2] = b * trq[i, 2]
+            omg[i, 0] += dw[i, 0]
+            omg[i, 1] += dw[i, 1]
+            omg[i, 2] += dw[i, 2]
         dx = pos[i, 0] - xref[i, 0]
         dy = pos[i, 1] - xref[i, 1]
         dz = pos[i, 2] - xref[i, 2]
@@ -767,24 +810,24 @@ def _max_of(a):
 
 
 @njit(**JIT)
-def compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
+def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl,
                    nstart, nj, hist, pf, pt, trs, trk,
-                   bpos, bvel, bomg, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                   bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
                    est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip):
     dt = fp_[0]
     tangent = ip[3] != 0
     g = fp_[1] if ip[4] != 0 else 0.0
     zero_forces(frc, trq, mass, g, tangent)
-    pair_forces(pos, vel, omg, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
+    pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
                 est, ktr, alph, mu, dt, tangent)
     gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
     if ip[5] != 0:
-        wall_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
+        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
                     estw, ktrw, alphw, muw, dt, tangent)
     nb = bpos.shape[0]
     if nb > 0:
-        body_forces(pos, vel, omg, rad, mass, mat, bpos, bvel, bomg, brad, bmass, bmat, bstart,
+        body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
                     bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl)
         for b in range(nb):
             bfrc[b, 0] = 0.0
@@ -818,10 +861,10 @@ def compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
 
 @njit(**JIT)
 def advance(nsteps, resume,
-            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, ovl, disp2,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, ovl, disp2, dv, dw,
             nstart, nj, hist, pf, pt, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
-            bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref,
+            bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
             bstart, bcand, bhist, bf, bt, bdis, bacc, bovl, bold_start, bold_cand, bold_hist, mark,
             est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip, info):
     """Advance up to nsteps velocity-Verlet steps.  Returns (steps done, status).
@@ -839,7 +882,7 @@ def advance(nsteps, resume,
     if resume == 2:
         # priming: lists and the forces of the initial state, with dt = 0 so that no
         # history or dissipation is integrated
-        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc,
+        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, dv, dw,
                      nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
                      cellid, cell_start, order, counts, tmp, itmp,
                      bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -853,23 +896,25 @@ def advance(nsteps, resume,
             for d in range(3):
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
-        compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
-                       bpos, bvel, bomg, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                       bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
         fp_[0] = dt
         return 0, OK
     while done < nsteps:
         if resume == 0:
-            kick_drift(pos, vel, omg, frc, trq, invm, invI, xref, dt, tangent, disp2)
+            kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2)
             for b in range(nb):
                 h = 0.5 * dt * binvm[b]
                 for d in range(3):
-                    bvel[b, d] += h * bfrc[b, d]
+                    bdv[b, d] = h * bfrc[b, d]
+                    bvel[b, d] += bdv[b, d]
                     bpos[b, d] += dt * bvel[b, d]
                     if tangent:
-                        bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]
+                        bdw[b, d] = 0.5 * dt * binvI[b] * btrq[b, d]
+                        bomg[b, d] += bdw[b, d]
         resume = 0
         mdisp = _max_of(disp2)
         if mdisp == np.inf:
@@ -887,7 +932,7 @@ def advance(nsteps, resume,
             if dd > half_skin2:
                 need = True
         if need:
-            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc,
+            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, dv, dw,
                          nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -900,9 +945,9 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        compute_forces(pos, vel, omg, frc, trq, rad, mass, mat, whist, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
-                       bpos, bvel, bomg, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                       bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
         kick(vel, omg, frc, trq, invm, invI, dt, tangent)
@@ -953,10 +998,12 @@ def first_nonfinite(pos, vel):
 @njit(**JIT)
 def elastic_energy(pos, rad, mat, nstart, nj, hist, whist, est, ktr, estw, ktrw, fp_, ip,
                    bpos, brad, bmat, bstart, bcand, bhist):
-    """Elastic energy stored in normal (Hertz) and tangential springs; serial, deterministic."""
+    """Elastic energy: normal (Hertz, all contacts), tangential springs of grain pairs and bodies,
+    tangential springs at walls; serial, deterministic."""
     n = pos.shape[0]
     en = 0.0
     et = 0.0
+    etw = 0.0
     tangent = ip[3] != 0
     cnt = 0
     for i in range(n):
@@ -988,7 +1035,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, whist, est, ktr, estw, ktrw,
                 en += 8.0 / 15.0 * e * math.sqrt(rad[i]) * dn ** 2.5
                 if tangent:
                     ks = ktrw[mat[i]] * 4.0 / 3.0 * e * math.sqrt(rad[i] * dn)
-                    et += 0.5 * ks * (whist[i, w, 0] ** 2 + whist[i, w, 1] ** 2 + whist[i, w, 2] ** 2)
+                    etw += 0.5 * ks * (whist[i, w, 0] ** 2 + whist[i, w, 1] ** 2 + whist[i, w, 2] ** 2)
     cb = 0
     for b in range(bpos.shape[0]):
         for k in range(bstart[b], bstart[b + 1]):
@@ -1003,7 +1050,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, whist, est, ktr, estw, ktrw,
                 if tangent:
                     ks = ktr[mat[i], bmat[b]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
                     et += 0.5 * ks * (bhist[k, 0] ** 2 + bhist[k, 1] ** 2 + bhist[k, 2] ** 2)
-    return en, et, cnt, cw, cb
+    return en, et, etw, cnt, cw, cb
 
 
 @njit(**JIT)

@@ -144,6 +144,7 @@ class Simulation:
         self.dt = 0.0
         self.skin_abs = 0.0
         self.work_modulus = 0.0  # elastic energy injected by modulus switches (a source)
+        self.et_ref = None
         self.primed = False
 
     # -- parameters ------------------------------------------------------------------
@@ -174,10 +175,10 @@ class Simulation:
     def _args(self, s: State):
         t = self.tables
         return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.xref,
-                s.whist, s.acc, s.ovl, s.disp2,
+                s.whist, s.acc, s.ovl, s.disp2, s.dv, s.dw,
                 s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
                 s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
-                s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref,
+                s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
                 s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
                 s.bold_hist, s.mark,
                 t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, self.fp, self.ip, self.info)
@@ -187,6 +188,10 @@ class Simulation:
         self.ip[8] = 1
         self._advance(0, resume=2)
         self.primed = True
+        if self.et_ref is None:
+            # the tangential springs' energy when the work accumulators started (at zero)
+            _, et, etw, _, _, _ = self._elastic()
+            self.et_ref = (et, etw)
 
     def _advance(self, nsteps: int, resume: int = 0) -> int:
         done_total = 0
@@ -247,17 +252,25 @@ class Simulation:
             bI = 1.0 / np.where(s.binvI > 0, s.binvI, np.inf)
             ker += 0.5 * float(np.dot(bI, np.einsum("ij,ij->i", s.bomg, s.bomg)))
             pe += g * float(np.dot(s.bmass, s.bpos[:, 2]))
-        en, et, cnt, cw, cb = K.elastic_energy(s.pos, s.rad, s.mat, s.nstart, s.nj, s.hist, s.whist,
-                                               t.est, t.ktr, t.estw, t.ktrw, self.fp, self.ip,
-                                               s.bpos, s.brad, s.bmat, s.bstart, s.bcand, s.bhist)
+        en, et, etw, cnt, cw, cb = self._elastic()
+        et0, etw0 = self.et_ref
         dn = float(np.sum(s.acc[:, 0])) + (float(np.sum(s.bacc[:, 0])) if s.nb else 0.0)
-        dtg = float(np.sum(s.acc[:, 1])) + (float(np.sum(s.bacc[:, 1])) if s.nb else 0.0)
-        dw = float(np.sum(s.acc[:, 2]))
+        # tangential: work done on the springs and sliders minus what they store now
+        wt = float(np.sum(s.acc[:, 1])) + (float(np.sum(s.bacc[:, 1])) if s.nb else 0.0)
+        dtg = wt - (et - et0)
+        dw = float(np.sum(s.acc[:, 2])) - (etw - etw0)
+        et = et + etw
         total = ke + ker + pe + en + et + dn + dtg + dw - self.work_modulus
         return dict(t=self.time, kinetic=ke, rotational=ker, potential=pe, elastic_normal=en,
                     elastic_tangential=et, dissipated_normal=dn, dissipated_tangential=dtg,
                     dissipated_wall=dw, work_modulus=self.work_modulus, total=total,
                     contacts=cnt, wall_contacts=cw, body_contacts=cb)
+
+    def _elastic(self):
+        s, t = self.state, self.tables
+        return K.elastic_energy(s.pos, s.rad, s.mat, s.nstart, s.nj, s.hist, s.whist,
+                                t.est, t.ktr, t.estw, t.ktrw, self.fp, self.ip,
+                                s.bpos, s.brad, s.bmat, s.bstart, s.bcand, s.bhist)
 
     def max_speed(self) -> float:
         s = self.state

@@ -5,9 +5,9 @@ import numpy as np
 
 #: arrays that define the state exactly (saved in checkpoints, in their current order)
 GRAIN_ARRAYS = ("pos", "vel", "omg", "frc", "trq", "rad", "mass", "invm", "invI", "mat", "pid",
-                "xref", "acc")
+                "xref", "acc", "dv", "dw")
 BODY_ARRAYS = ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass", "binvm", "binvI", "bmat",
-               "bxref", "bacc", "bid")
+               "bxref", "bacc", "bid", "bdv", "bdw")
 
 
 class State:
@@ -33,6 +33,8 @@ class State:
         self.whist = np.zeros((n if tangent else 1, 6, 3), f)
         self.ovl = np.zeros(n, f)
         self.disp2 = np.full(n, np.inf)
+        self.dv = np.zeros((n, 3), f)  # the last half kick: v_full ~ v_half + dv (dashpots, energy)
+        self.dw = np.zeros((n if tangent else 1, 3), f)
         # cells
         self.cellid = np.zeros(n, np.int64)
         self.cell_start = np.zeros(ncell + 1, np.int64)
@@ -58,6 +60,8 @@ class State:
         self.binvI = np.zeros(nb, f)
         self.bmat = np.zeros(nb, np.int64)
         self.bxref = np.zeros((nb, 3), f)
+        self.bdv = np.zeros((nb, 3), f)
+        self.bdw = np.zeros((nb, 3), f)
         self.bacc = np.zeros((nb, 2), f)
         self.bid = np.arange(nb, dtype=np.int64)
         self.bstart = np.zeros(nb + 1, np.int64)

@@ -144,12 +144,27 @@ def impact_params(f, path=None) -> dict:
     return out
 
 
+def deck_box_size(f):
+    """``box.size`` (Lx, Ly, Lz) from the root attribute ``deck`` (TOML), or None."""
+    import tomllib
+
+    if "deck" not in f.attrs:
+        return None
+    try:
+        deck = tomllib.loads(attr_str(f.attrs["deck"]))
+        size = [float(v) for v in deck["box"]["size"]]
+    except (tomllib.TOMLDecodeError, KeyError, TypeError, ValueError):
+        return None
+    return size if len(size) == 3 and all(v > 0 for v in size) else None
+
+
 def box_xy_of(f, pos0=None, radius=None) -> tuple[float, float, float, float]:
-    """Footprint (x0, x1, y0, y1) of the bed: /bed attr region if present, else the grains' extent."""
-    if "bed" in f and "region" in f["bed"].attrs:
-        reg = np.asarray(f["bed"].attrs["region"], dtype=float).reshape(-1)
-        if reg.size >= 4 and np.all(np.isfinite(reg[:4])) and reg[1] > reg[0] and reg[3] > reg[2]:
-            return float(reg[0]), float(reg[1]), float(reg[2]), float(reg[3])
+    """Footprint (x0, x1, y0, y1) of the bed: [0, Lx] x [0, Ly] from the deck's box.size (the
+    box has its corner at the origin), else the extent of the grains of the first snapshot.
+    (/bed attr region is the central volume where the bed was measured, not the footprint.)"""
+    size = deck_box_size(f)
+    if size is not None:
+        return 0.0, size[0], 0.0, size[1]
     if pos0 is None:
         pos0 = np.asarray(f["snapshots/pos"][0])
         radius = np.asarray(f["grains/radius"])

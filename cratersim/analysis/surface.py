@@ -11,15 +11,23 @@ Grains with a non-finite position or a centre outside the footprint are ignored.
 
 Optional ``gap`` (length): airborne grains (ejecta curtain, grains in flight over the
 crater) would otherwise set the height of the column they fly over.  With ``gap`` given,
-the grains of a column are taken from the lowest up and the column stops at the first
-grain whose bottom ``z - r`` lies more than ``gap`` above the highest top of the grains
-below it in that column: the height is the top of the lowest contiguous stack.
+grains are first sorted into blocks of ``block x block`` columns (default 3 x 3); in each
+block the grains are taken from the lowest bottom ``z - r`` up and the block's stack stops
+at the first grain whose bottom lies more than ``gap`` above the highest top of the grains
+below it in that block.  Only the grains of that lowest contiguous stack count for the column
+heights.  (Blocks, not single columns: in a loose packing a column one grain wide can hold
+vertical voids of several radii that grains centred in the neighbouring columns fill; a
+block three grains wide has none.)
 
-Radial profile.  For a map cell ``(i, j)`` the cell centre is at
-``origin + ((i + 0.5) cell, (j + 0.5) cell)``; its horizontal distance from ``centre`` is
-binned in ``nbins`` equal bins over ``[0, rmax)``; each bin holds the plain mean of the
-finite heights of its cells (every cell counts once, i.e. an area average), the number of
-cells, the bin midpoint and the mean distance of the cells in the bin.
+Surface points.  :func:`surface_points` returns, for each non-empty column, the grain that
+forms its height (its centre x, y and its top z + r), so that a profile can place each column
+top where that grain actually is rather than at the cell centre.
+
+Radial profile.  Each value (a map cell, placed at its centre
+``origin + ((i + 0.5) cell, (j + 0.5) cell)``, or a surface point, placed at its grain) is
+binned by its horizontal distance from ``centre`` in ``nbins`` equal bins over ``[0, rmax)``;
+each bin holds the plain mean of its finite heights (every column counts once: an area
+average), their number, the bin midpoint and their mean distance.
 """
 from __future__ import annotations
 
@@ -55,14 +63,20 @@ def cell_centres(box_xy, cell) -> tuple[np.ndarray, np.ndarray]:
     return x0 + (np.arange(nx) + 0.5) * cell, y0 + (np.arange(ny) + 0.5) * cell
 
 
-def surface_height_map(pos, radius, box_xy, cell, gap=None) -> np.ndarray:
-    """Column height map ``h[i, j] = max(z + r)`` over the grains of column (i, j); nan if empty.
+class SurfacePoints(NamedTuple):
+    """The top grain of every non-empty column: column indices ``ix, iy``, that grain's centre
+    ``x, y``, the column height ``top`` (= that grain's z + r) and the grain's ``index`` in pos."""
+    ix: np.ndarray
+    iy: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    top: np.ndarray
+    index: np.ndarray
 
-    pos: (N, 3) grain centres; radius: (N,) or scalar; box_xy: (x0, x1, y0, y1); cell: column
-    side; gap: None (plain maximum) or the largest vertical gap that still joins a grain to the
-    stack below it (see the module docstring).  Returns an (nx, ny) float array indexed
-    ``[ix, iy]``.
-    """
+
+def surface_points(pos, radius, box_xy, cell, gap=None, block=3) -> SurfacePoints:
+    """Column tops of a grain configuration (the definitions of :func:`surface_height_map`),
+    each with the position of the grain that forms it."""
     x0, x1, y0, y1 = _box(box_xy)
     nx, ny = grid_shape(box_xy, cell)
     pos = np.asarray(pos, dtype=float)
@@ -70,28 +84,30 @@ def surface_height_map(pos, radius, box_xy, cell, gap=None) -> np.ndarray:
     x, y, z = pos[:, 0], pos[:, 1], pos[:, 2]
     ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(z) & np.isfinite(r)
     ok &= (x >= x0) & (x < x1) & (y >= y0) & (y < y1)
-    ix = ((x[ok] - x0) / cell).astype(np.int64)
-    iy = ((y[ok] - y0) / cell).astype(np.int64)
-    np.clip(ix, 0, nx - 1, out=ix)
-    np.clip(iy, 0, ny - 1, out=iy)
+    idx = np.flatnonzero(ok)
+    ix = np.clip(((x[idx] - x0) / cell).astype(np.int64), 0, nx - 1)
+    iy = np.clip(((y[idx] - y0) / cell).astype(np.int64), 0, ny - 1)
     col = ix * ny + iy
-    zz, rr = z[ok], r[ok]
-    top = zz + rr
-    out = np.full(nx * ny, -np.inf)
-    if col.size == 0:
-        return np.full((nx, ny), np.nan)
-    if gap is None:
-        np.maximum.at(out, col, top)
-    else:
-        # sort by (column, z) with one float key: column index dominates the z offset
-        zmin = float(zz.min())
-        span = float((zz - zmin).max()) + 1.0
-        order = np.argsort(col * span + (zz - zmin), kind="stable")
-        c, t, b = col[order], top[order], (zz - rr)[order]
+    top = z[idx] + r[idx]
+    if idx.size == 0:
+        e = np.zeros(0)
+        return SurfacePoints(e.astype(np.int64), e.astype(np.int64), e, e, e, e.astype(np.int64))
+    if gap is not None:
+        # grains of a block from the lowest bottom up; a grain joins the stack while its bottom
+        # is at most `gap` above the highest top below it.  One float sort key: the block
+        # index dominates the height offset.
+        block = max(1, int(block))
+        nby = (ny + block - 1) // block
+        blk = (ix // block) * nby + (iy // block)
+        bot = z[idx] - r[idx]
+        bmin = float(bot.min())
+        span = float((bot - bmin).max()) + 1.0
+        order = np.argsort(blk * span + (bot - bmin), kind="stable")
+        c, t, b = blk[order], top[order], bot[order]
         starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-        # running max of the tops within each column (offset keeps columns apart)
-        tspan = float(t.max() - t.min()) + 1.0
-        run = np.maximum.accumulate(t + c * tspan) - c * tspan
+        tmin = float(t.min())
+        tspan = float(t.max() - tmin) + 1.0
+        run = np.maximum.accumulate((t - tmin) + c * tspan) - c * tspan + tmin
         first = np.zeros(len(c), dtype=bool)
         first[starts] = True
         prev = np.empty_like(run)
@@ -99,16 +115,35 @@ def surface_height_map(pos, radius, box_xy, cell, gap=None) -> np.ndarray:
         prev[0] = -np.inf
         broken = ~first & (b - prev > gap)
         nbreak = np.cumsum(broken)
-        # breaks counted up to each column's first grain (never itself broken) are
-        # subtracted so that the count restarts in every column
+        # breaks counted up to each block's first grain (never itself broken) are
+        # subtracted so that the count restarts in every block
         seg = np.repeat(starts, np.diff(np.r_[starts, len(c)]))
-        base = nbreak[seg]
-        connected = (nbreak - base) == 0
-        ncon = np.add.reduceat(connected.astype(np.int64), starts)
-        last = starts + ncon - 1
-        out[c[starts]] = run[last]
-    out[~np.isfinite(out)] = np.nan
-    return out.reshape(nx, ny)
+        keep = np.sort(order[(nbreak - nbreak[seg]) == 0])
+        idx, ix, iy, col, top = idx[keep], ix[keep], iy[keep], col[keep], top[keep]
+    # the highest top per column
+    tmin = float(top.min())
+    tspan = float(top.max() - tmin) + 1.0
+    order = np.argsort(col * tspan + (top - tmin), kind="stable")
+    c = col[order]
+    last = np.flatnonzero(np.r_[c[1:] != c[:-1], True])
+    sel = order[last]
+    g = idx[sel]
+    return SurfacePoints(ix[sel], iy[sel], x[g], y[g], top[sel], g)
+
+
+def surface_height_map(pos, radius, box_xy, cell, gap=None, block=3) -> np.ndarray:
+    """Column height map ``h[i, j] = max(z + r)`` over the grains of column (i, j); nan if empty.
+
+    pos: (N, 3) grain centres; radius: (N,) or scalar; box_xy: (x0, x1, y0, y1); cell: column
+    side; gap: None (plain maximum) or the largest vertical gap that still joins a grain to the
+    stack below it in blocks of ``block x block`` columns (see the module docstring).
+    Returns an (nx, ny) float array indexed ``[ix, iy]``.
+    """
+    nx, ny = grid_shape(box_xy, cell)
+    sp = surface_points(pos, radius, box_xy, cell, gap, block)
+    out = np.full((nx, ny), np.nan)
+    out[sp.ix, sp.iy] = sp.top
+    return out
 
 
 class RadialProfile(NamedTuple):
@@ -120,25 +155,14 @@ class RadialProfile(NamedTuple):
     r_mean: np.ndarray
 
 
-def radial_profile(hmap, centre, cell, rmax, nbins, origin=(0.0, 0.0)) -> RadialProfile:
-    """Azimuthal average of a height map around ``centre`` (x, y) in ``nbins`` bins over [0, rmax).
-
-    ``origin`` is the map's lower corner (x0, y0) in the frame of ``centre``; pass
-    ``box_xy[0], box_xy[2]`` for a map made by :func:`surface_height_map`.
-    """
-    h = np.asarray(hmap, dtype=float)
+def _bin(d, h, rmax, nbins) -> RadialProfile:
     nbins = int(nbins)
     if nbins < 1 or not rmax > 0:
         raise ValueError("need nbins >= 1 and rmax > 0")
-    nx, ny = h.shape
-    xc = origin[0] + (np.arange(nx) + 0.5) * cell - centre[0]
-    yc = origin[1] + (np.arange(ny) + 0.5) * cell - centre[1]
-    d = np.hypot(xc[:, None], yc[None, :]).ravel()
-    hv = h.ravel()
-    ok = np.isfinite(hv) & (d < rmax)
+    ok = np.isfinite(h) & np.isfinite(d) & (d < rmax)
     k = np.minimum((d[ok] / rmax * nbins).astype(np.int64), nbins - 1)
     count = np.bincount(k, minlength=nbins)
-    hsum = np.bincount(k, weights=hv[ok], minlength=nbins)
+    hsum = np.bincount(k, weights=h[ok], minlength=nbins)
     dsum = np.bincount(k, weights=d[ok], minlength=nbins)
     edges = np.linspace(0.0, rmax, nbins + 1)
     mid = 0.5 * (edges[1:] + edges[:-1])
@@ -146,3 +170,25 @@ def radial_profile(hmap, centre, cell, rmax, nbins, origin=(0.0, 0.0)) -> Radial
         height = np.where(count > 0, hsum / np.maximum(count, 1), np.nan)
         r_mean = np.where(count > 0, dsum / np.maximum(count, 1), mid)
     return RadialProfile(mid, height, count, r_mean)
+
+
+def radial_profile(hmap, centre, cell, rmax, nbins, origin=(0.0, 0.0)) -> RadialProfile:
+    """Azimuthal average of a height map around ``centre`` (x, y) in ``nbins`` bins over [0, rmax).
+
+    ``origin`` is the map's lower corner (x0, y0) in the frame of ``centre``; pass
+    ``box_xy[0], box_xy[2]`` for a map made by :func:`surface_height_map`.  Each cell sits at
+    its centre.
+    """
+    h = np.asarray(hmap, dtype=float)
+    nx, ny = h.shape
+    xc = origin[0] + (np.arange(nx) + 0.5) * cell - centre[0]
+    yc = origin[1] + (np.arange(ny) + 0.5) * cell - centre[1]
+    d = np.hypot(xc[:, None], yc[None, :]).ravel()
+    return _bin(d, h.ravel(), rmax, nbins)
+
+
+def radial_profile_points(x, y, height, centre, rmax, nbins) -> RadialProfile:
+    """Azimuthal average of surface points (x, y, height) around ``centre``, in ``nbins`` bins over
+    [0, rmax): the column tops of :func:`surface_points`, each placed at its top grain."""
+    d = np.hypot(np.asarray(x, dtype=float) - centre[0], np.asarray(y, dtype=float) - centre[1])
+    return _bin(d, np.asarray(height, dtype=float), rmax, nbins)

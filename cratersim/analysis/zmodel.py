@@ -27,7 +27,9 @@ A grain whose r0 is at most ``z_c 2^(-1/(Z-2))`` is on a streamline that meets t
 axis below the surface: no prediction (nan).  z_c = 0 gives back the formula above.
 
 Fit.  For the ejected grains (finite launch time, initial position below the surface, launch
-distance > 0) the residual of a grain is ``ln(x_predicted / x_actual)``, clipped to
+distance > 0 and, when ``x_max`` is given, at most ``x_max``: the report passes the transient
+crater radius, since the flow describes the excavation of the crater and grains that cross
+the surface level further out are rim uplift or grains jostled by the passing wave) the residual of a grain is ``ln(x_predicted / x_actual)``, clipped to
 +-ln(10) (a grain with no prediction counts as the clip); the objective is the rms of these
 residuals.  It is minimised over Z in [2.05, 8] by a golden-section search (bracketed by a
 coarse scan) for each depth of a grid of ``n_depth`` depths over [0, depth_max] (default:
@@ -149,6 +151,7 @@ class ZModelFit:
     residual_paper: float          # the objective at the paper's Z = 3, centre at the surface
     fraction_predicted: float      # share of the grains whose streamline reaches the surface
     depth_max: float
+    x_max: float | None = None     # launch distances used: at most this (None: all)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -165,31 +168,35 @@ def _objective_factory(rho, dz0, lx_act, clip):
     return obj
 
 
-def select_ejecta(initial_pos, launch_pos, impact_point, surface_level):
+def select_ejecta(initial_pos, launch_pos, impact_point, surface_level, x_max=None):
     """Mask of the grains usable for the fit: finite data, initial position below the surface,
-    launch distance > 0."""
+    launch distance > 0 (and <= x_max if given)."""
     ip = np.asarray(initial_pos, dtype=float).reshape(-1, 3)
     lp = np.asarray(launch_pos, dtype=float).reshape(-1, 3)
     x = np.hypot(lp[:, 0] - impact_point[0], lp[:, 1] - impact_point[1])
-    return np.all(np.isfinite(ip), axis=1) & np.isfinite(x) & (x > 0) & (ip[:, 2] < surface_level)
+    m = np.all(np.isfinite(ip), axis=1) & np.isfinite(x) & (x > 0) & (ip[:, 2] < surface_level)
+    if x_max is not None:
+        m &= x <= x_max
+    return m
 
 
 def fit_zmodel(initial_pos, launch_pos, impact_point, surface_level, *, Z_bounds=Z_BOUNDS,
                depth_max=None, n_depth=16, max_grains=4000, clip=CLIP, seed=0,
-               fit_depth=True) -> ZModelFit:
+               fit_depth=True, x_max=None) -> ZModelFit:
     """Fit Z and the flow-centre depth to ejecta (definitions: module docstring).
 
     initial_pos, launch_pos: (n, 3) of the ejected grains; impact_point (x, y); surface_level:
     the height of the surface plane.  fit_depth False: the centre stays at the surface.
+    x_max: use only grains launched within this distance of the impact point.
     """
     ip = np.asarray(initial_pos, dtype=float).reshape(-1, 3)
     lp = np.asarray(launch_pos, dtype=float).reshape(-1, 3)
-    m = select_ejecta(ip, lp, impact_point, surface_level)
+    m = select_ejecta(ip, lp, impact_point, surface_level, x_max)
     ip, lp = ip[m], lp[m]
     n = int(ip.shape[0])
     nan = float("nan")
     if n < 3:
-        return ZModelFit(nan, nan, nan, n, float(surface_level), nan, nan, nan)
+        return ZModelFit(nan, nan, nan, n, float(surface_level), nan, nan, nan, x_max)
     x_act = np.hypot(lp[:, 0] - impact_point[0], lp[:, 1] - impact_point[1])
     rho = np.hypot(ip[:, 0] - impact_point[0], ip[:, 1] - impact_point[1])
     dz0 = ip[:, 2] - surface_level                     # height above the surface (< 0)
@@ -238,4 +245,5 @@ def fit_zmodel(initial_pos, launch_pos, impact_point, surface_level, *, Z_bounds
     lx = _log_x_from_log_r0(log_streamline_constant(rho, dz, np.hypot(rho, dz), Zb), Zb, db)
     frac = float(np.mean(np.isfinite(lx)))
     return ZModelFit(Z=float(Zb), depth=float(db), residual=resid, n=n, surface_level=float(surface_level),
-                     residual_paper=full(3.0, 0.0), fraction_predicted=frac, depth_max=float(depth_max))
+                     residual_paper=full(3.0, 0.0), fraction_predicted=frac, depth_max=float(depth_max),
+                     x_max=None if x_max is None else float(x_max))

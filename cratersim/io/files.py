@@ -184,11 +184,20 @@ def save_state(g, sim):
     g.attrs["dt"] = sim.dt
     g.attrs["skin"] = sim.skin_abs
     g.attrs["work_modulus"] = sim.work_modulus
+    g.attrs["et_ref"] = np.array(sim.et_ref if sim.et_ref is not None else (0.0, 0.0))
     g.attrs["E_override"] = json.dumps(getattr(sim, "E_override", {}))
 
 
 def load_state(g, deck):
     """Rebuild a Simulation from a /state group."""
+    try:
+        return _load_state(g, deck)
+    except KeyError as exc:
+        raise FileFormatError(f"{g.file.filename}: incomplete state ({exc}); written by another "
+                              f"cratersim version or truncated") from None
+
+
+def _load_state(g, deck):
     from ..scene import material_names
     from ..solver import Simulation, build_tables
     from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
@@ -226,18 +235,23 @@ def load_state(g, deck):
     sim.dt = float(g.attrs["dt"])
     sim.skin_abs = float(g.attrs["skin"])
     sim.work_modulus = float(g.attrs["work_modulus"])
+    sim.et_ref = tuple(float(x) for x in g.attrs["et_ref"])
     sim.primed = True
     return sim
 
 
-def write_checkpoint(path, sim, progress: dict, deck_text: str, stage: str):
-    """Atomically: write <path>.tmp, then rename over <path>."""
+def write_checkpoint(path, sim, progress: dict, deck_text: str, stage: str, extra: dict | None = None):
+    """Atomically: write <path>.tmp, then rename over <path>.  extra: stage arrays (/extra)."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w") as f:
         _root_attrs(f, "checkpoint", deck_text)
         f.attrs["stage"] = stage
         save_state(f.create_group("state"), sim)
+        if extra:
+            g = f.create_group("extra")
+            for k, v in extra.items():
+                g[k] = v
         f.attrs["progress"] = json.dumps(progress)
     os.replace(tmp, path)
 

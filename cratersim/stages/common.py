@@ -43,7 +43,8 @@ class Runner:
         self.p.setdefault("energy_ref", None)
         self.p.setdefault("wall_elapsed", 0.0)
         self.p.setdefault("steps_run", 0)
-        self.hooks = []  # callables(runner) fired every chunk (ejecta, ...)
+        self.hooks = []  # (name, interval, callable(runner)) fired on their own schedule
+        self.extra = None  # callable -> dict of arrays saved in checkpoints
         self.interrupted = None
         self._last_ckpt_wall = _time.monotonic()
         self._t_wall0 = _time.monotonic()
@@ -113,8 +114,13 @@ class Runner:
             self.out.f.flush()
             prog["out_counts"] = self.out.counts()
             prog["out_counts"]["extra_counts"] = self.extra_counts()
-        write_checkpoint(self.ckpt_path, self.sim, prog, self.deck_text, self.stage)
+        write_checkpoint(self.ckpt_path, self.sim, prog, self.deck_text, self.stage,
+                         self.extra() if self.extra else None)
         self._last_ckpt_wall = _time.monotonic()
+
+    def add_hook(self, name, interval, fn):
+        self.p.setdefault("next_" + name, self.sim.time)
+        self.hooks.append((name, interval, fn))
 
     # -- the loop --------------------------------------------------------------------
     def run_until(self, t_end: float, label: str = "", stop=None) -> str:
@@ -133,6 +139,8 @@ class Runner:
                     targets.append(self.until)
                 if "next_check" in p:
                     targets.append(p["next_check"])
+                for name, _, _ in self.hooks:
+                    targets.append(p["next_" + name])
                 nxt = min(x for x in targets if x > sim.time + 0.5 * sim.dt) if any(
                     x > sim.time + 0.5 * sim.dt for x in targets) else t_end
                 nsteps = max(1, int(round((nxt - sim.time) / sim.dt)))
@@ -146,8 +154,11 @@ class Runner:
                     rate = nsteps / w
                     self.ps_rate = rate * sim.state.n
                     self.chunk = int(min(max(1, rate * 0.25), 10 * self.chunk + 1))
-                for h in self.hooks:
-                    h(self)
+                for name, interval, h in self.hooks:
+                    if sim.time >= p["next_" + name] - 0.5 * sim.dt:
+                        h(self)
+                        while p["next_" + name] <= sim.time + 0.5 * sim.dt:
+                            p["next_" + name] += interval
                 self.observe()
                 if sim.time >= p["next_ckpt"] - 0.5 * sim.dt:
                     while p["next_ckpt"] <= sim.time + 0.5 * sim.dt:

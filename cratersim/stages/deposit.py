@@ -124,8 +124,9 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until):
                     sim.E_override = {deck.particles.material: Ek} if k < ns else {}
                     sim.set_tables(build_tables(deck, names, sim.E_override))
                     e_after = sim.energies()
-                    sim.work_modulus += (e_after["elastic_normal"] + e_after["elastic_tangential"]
-                                         - e_before["elastic_normal"] - e_before["elastic_tangential"])
+                    # the Hertz springs' energy jumps with E: a source.  (The tangential springs'
+                    # jump is booked, like every change of k_s, in dissipated_tangential.)
+                    sim.work_modulus += e_after["elastic_normal"] - e_before["elastic_normal"]
                     lim = time_step(deck, sim.tables, 0, float(sim.state.rad.min()),
                                     max(sim.max_speed(), deck.deposit.settle_speed, 0.1))
                     sim.rebase_time()

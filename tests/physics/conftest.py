@@ -9,9 +9,15 @@ import pytest
 
 
 @pytest.fixture(autouse=True)
-def _thread_count_restored():
-    """Tests that change numba's thread count leave it as they found it."""
+def _one_thread():
+    """Run on one numba thread unless a test asks otherwise, and restore the count after.
+
+    The results do not depend on the thread count (test_threads.py checks that bitwise);
+    one thread keeps these small scenes fast on a shared, busy machine, where the
+    parallel regions' barriers would otherwise wait for descheduled threads.
+    """
     import numba
     k = numba.get_num_threads()
+    numba.set_num_threads(1)
     yield
     numba.set_num_threads(k)

@@ -72,26 +72,79 @@ def crossing_time(t, y, rising):
     return t[i] - y[i] * (t[i + 1] - t[i]) / (y[i + 1] - y[i])
 
 
-def cloud(n_side, radius, spread, spacing, speed, seed, centre=(0.5, 0.5, 0.5)):
+def cloud(n_side, radius, spread, spacing, speed, seed, centre=(0.5, 0.5, 0.5), spin=True):
     """A jittered cubic lattice of n_side^3 grains with random velocities (zero mean) and spins.
 
-    spacing is in units of the mean diameter; < 1 + spread gives immediate contacts.
+    Radii are uniform in radius * (1 +- spread); the lattice constant is spacing times the
+    largest diameter, so spacing > 1.04 starts without overlaps (jitter is +-0.01 r per axis).
     Returns pos, radii, vel, omg.
     """
     rng = np.random.default_rng(seed)
     n = n_side ** 3
     radii = radius * (1.0 + spread * (2.0 * rng.random(n) - 1.0))
-    a = spacing * 2.0 * radius
+    a = spacing * 2.0 * radius * (1.0 + spread)
     g = np.arange(n_side) * a
     X, Y, Z = np.meshgrid(g, g, g, indexing="ij")
     pos = np.stack([X.ravel(), Y.ravel(), Z.ravel()], axis=1)
-    pos += 0.05 * radius * (2.0 * rng.random((n, 3)) - 1.0)
+    pos += 0.01 * radius * (2.0 * rng.random((n, 3)) - 1.0)
     pos += np.asarray(centre) - pos.mean(axis=0)
     vel = speed * rng.standard_normal((n, 3))
     vel -= vel.mean(axis=0)
-    omg = speed / radius * rng.standard_normal((n, 3))
+    omg = (speed / radius * rng.standard_normal((n, 3))) if spin else np.zeros((n, 3))
     return pos, radii, vel, omg
 
 
+def min_gap(pos, radii):
+    """Smallest surface gap of a set of spheres (negative: overlap), brute force."""
+    d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    gap = d - radii[:, None] - radii[None, :]
+    np.fill_diagonal(gap, np.inf)
+    return float(gap.min())
+
+
+# ---- two-body and wall impacts ----------------------------------------------------------
+
+def head_on_pair(deck, r, v_close, gap, centre=0.05):
+    """Two equal spheres on the x axis, surfaces gap apart, closing at v_close (each v_close/2)."""
+    pos = np.array([[centre - r - 0.5 * gap, centre, centre], [centre + r + 0.5 * gap, centre, centre]])
+    vel = np.array([[0.5 * v_close, 0.0, 0.0], [-0.5 * v_close, 0.0, 0.0]])
+    return make_simulation(deck, pos, np.full(2, r), vel=vel)
+
+
+def pair_overlap(sim, r):
+    p = sim.by_id("pos")
+    return 2.0 * r - float(np.linalg.norm(p[1] - p[0]))
+
+
+def record(sim, nsteps, *probes):
+    """Advance one step at a time; returns times and one array per probe(sim)."""
+    t = np.empty(nsteps + 1)
+    out = [np.empty(nsteps + 1) for _ in probes]
+    t[0] = sim.time
+    for q, f in enumerate(probes):
+        out[q][0] = f(sim)
+    for k in range(1, nsteps + 1):
+        sim.advance(1)
+        t[k] = sim.time
+        for q, f in enumerate(probes):
+            out[q][k] = f(sim)
+    return t, out
+
+
+def momenta(sim, about):
+    """Total linear momentum, total angular momentum about `about` (orbital + spin), and scales."""
+    s = sim.state
+    mv = s.mass[:, None] * s.vel
+    I = 0.4 * s.mass * s.rad ** 2
+    orb = np.cross(s.pos - about, mv)
+    spin = I[:, None] * s.omg
+    P = mv.sum(axis=0)
+    L = orb.sum(axis=0) + spin.sum(axis=0)
+    P_scale = float(np.abs(mv).sum())
+    L_scale = float(np.linalg.norm(orb, axis=1).sum() + np.linalg.norm(spin, axis=1).sum())
+    return P, L, P_scale, L_scale
+
+
 __all__ = ["GLASS", "LIMESTONE", "make_deck", "make_simulation", "sphere_mass", "e_star",
-           "hertz_theory", "crossing_time", "cloud"]
+           "hertz_theory", "crossing_time", "cloud", "min_gap",
+           "head_on_pair", "pair_overlap", "record", "momenta"]

@@ -1,0 +1,227 @@
+"""Impact stage: a projectile (a large body, not binned in the grain cells) fired into a bed.
+
+The bed file is read, never modified.  The projectile starts with its lowest point
+projectile.gap grain radii above the highest grain within a projectile radius of the impact
+axis (box centre), moving at U at projectile.angle from the vertical (in the x-z plane).
+
+Ejecta (model.md sec. 4): a grain is ejected the first time its centre rises above the
+pre-impact surface level (the bed's surface_height); its launch time, position and velocity
+are interpolated to that crossing.  Checked every `ejecta` interval (a tenth of a grain radius
+of travel at the impact speed, or finer).  Grains whose centre leaves the box (above the box
+top, or outside the side walls when there are none) are recorded once in /escaped; they are
+kept in the simulation.
+"""
+from __future__ import annotations
+
+import json
+import math
+import time as _time
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import DeckError
+from ..io.files import Output, load_state, open_cratersim, save_state
+from ..physics.contact import hertz_peak_overlap
+from ..scene import make_simulation, material_names
+from ..solver import build_tables, time_step
+from .common import Runner
+
+
+def _bed_info(path):
+    with open_cratersim(path, kinds=("bed",)) as f:
+        if "state" not in f or "bed" not in f:
+            raise DeckError(f"impact.bed: {path} holds no final state (an unfinished deposit?)")
+        b = dict(f["bed"].attrs)
+        n = int(f["state"].attrs["n"])
+        rad = f["grains/radius"][...]
+    return b, n, rad
+
+
+def plan_impact(deck):
+    if deck.projectile is None:
+        raise DeckError("an impact deck needs a [projectile] table")
+    b, n, rad = _bed_info(deck.impact.bed)
+    names = material_names(deck)
+    tables = build_tables(deck, names)
+    pr = deck.projectile
+    pm = names.index(pr.material)
+    m_p = 4.0 / 3.0 * math.pi * pr.radius ** 3 * tables.rho[pm]
+    rmin = float(rad.min())
+    rg = float(np.mean(rad))
+    lim = time_step(deck, tables, 0, rmin, pr.velocity, body=(pr.radius, m_p, pm))
+    mg = 4.0 / 3.0 * math.pi * rg ** 3 * tables.rho[0]
+    d = hertz_peak_overlap(mg * m_p / (mg + m_p), rg * pr.radius / (rg + pr.radius), tables.est[0, pm], pr.velocity)
+    pi2 = 3.22 * deck.gravity.g * pr.radius / pr.velocity ** 2
+    return dict(n=n, bed=b, tables=tables, m_p=m_p, pm=pm, limits=lim, overlap_ratio=d / rg, pi2=pi2,
+                grain_radius=rg)
+
+
+def run_impact(deck, deck_text, out_path, console, force=False, until=None):
+    ip = plan_impact(deck)
+    if ip["overlap_ratio"] > deck.impact.max_overlap:
+        raise DeckError(
+            f"impact: the expected peak overlap of the projectile with a grain is {ip['overlap_ratio']:.2f} of a "
+            f"grain radius at U = {deck.projectile.velocity:g} m/s, above impact.max_overlap = "
+            f"{deck.impact.max_overlap:g}: the grains are too soft for this speed (E = "
+            f"{deck.materials[deck.particles.material].youngs_modulus:.3g} Pa). Use a stiffer material "
+            f"(real quartz 9.4e10 Pa), a lower projectile.velocity, or raise impact.max_overlap knowingly.")
+    with open_cratersim(deck.impact.bed, kinds=("bed",)) as f:
+        bed_sim = load_state(f["state"], deck)
+    bs = bed_sim.state
+    pr = deck.projectile
+    L = deck.box.size
+    cx, cy = 0.5 * L[0], 0.5 * L[1]
+    surf = float(ip["bed"]["surface_height"])
+    rxy = np.hypot(bs.pos[:, 0] - cx, bs.pos[:, 1] - cy)
+    near = rxy < pr.radius + bs.rad
+    top = float(np.max(bs.pos[near, 2] + bs.rad[near])) if np.any(near) else surf
+    th = math.radians(pr.angle)
+    direc = np.array([math.sin(th), 0.0, -math.cos(th)])
+    gap = pr.gap * ip["grain_radius"]
+    start = np.array([cx, cy, top]) - direc * (pr.radius + gap)
+    start[2] = max(start[2], top + pr.radius + gap)
+    body = dict(pos=start, vel=pr.velocity * direc, radius=pr.radius, material=ip["pm"])
+    grid_top = max(L[2], top + 4 * ip["grain_radius"])
+    sim = make_simulation(deck, bs.pos, bs.rad, vel=bs.vel, omg=bs.omg, mat=bs.mat, ids=bs.pid,
+                          tables=ip["tables"], bodies=[body], grid_top=grid_top)
+    s = sim.state
+    # carry the bed's contact history: the first rebuild transfers it by particle pair
+    npair = int(bs.nstart[bs.n])
+    if s.pair_cap < npair:
+        s.grow_pairs(npair)
+    s.nstart[:] = bs.nstart
+    s.nj[:npair] = bs.nj[:npair]
+    if s.tangent and bs.tangent:
+        s.hist[:npair] = bs.hist[:npair]
+        s.whist[:] = bs.whist
+    s.xref[:] = bs.xref
+    sim.set_dt(ip["limits"].dt)
+    n = s.n
+    names = material_names(deck)
+    out = Output(out_path, "impact", deck_text, n, sim.by_id("rad"), sim.by_id("mat"), names, force=force)
+    rho_t = float(ip["bed"].get("bulk_density", np.nan))
+    out.attrs("impact", velocity=pr.velocity, angle=pr.angle, radius=pr.radius, mass=ip["m_p"],
+              density=float(ip["tables"].rho[ip["pm"]]), material=pr.material, g=deck.gravity.g,
+              surface_height=surf, impact_point=np.array([cx, cy]), bulk_density=rho_t,
+              grain_radius=ip["grain_radius"], bed_file=str(deck.impact.bed), t_contact=np.nan,
+              pi2=ip["pi2"], dt=sim.dt)
+    out.attrs("bed", **{k: v for k, v in ip["bed"].items()})
+    ej = dict(launch_time=np.full(n, np.nan), launch_pos=np.full((n, 3), np.nan),
+              launch_vel=np.full((n, 3), np.nan), initial_pos=sim.by_id("pos"))
+    esc = dict(flag=np.zeros(n, np.int8))
+    progress = dict(t_contact=None, wall_start=_time.time(), surface_level=surf)
+    console.print(f"impact: {n} grains, projectile a = {pr.radius:g} m at {pr.velocity:g} m/s, "
+                  f"dt = {sim.dt:.3g} s ({ip['limits'].limit}), pi_2 = {ip['pi2']:.3g}")
+    return _continue(sim, out, progress, deck, deck_text, Path(out_path), console, until, ej, esc)
+
+
+def resume_impact(ck, deck, deck_text, ckpt_path, console, until=None):
+    progress = json.loads(ck.attrs["progress"])
+    sim = load_state(ck["state"], deck)
+    ex = ck["extra"]
+    ej = {k: ex[k][...] for k in ("launch_time", "launch_pos", "launch_vel", "initial_pos")}
+    esc = dict(flag=ex["escaped_flag"][...])
+    ck.close()
+    out_path = Path(progress["out_path"])
+    out = Output(out_path, "impact", deck_text, sim.state.n, None, None, None, resume=progress["out_counts"])
+    return _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej, esc)
+
+
+def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej, esc):
+    progress["out_path"] = str(out_path)
+    ckpt = Path(str(out_path) + ".ckpt")
+    extra_counts = lambda: {"projectile": int(out.f["projectile/time"].shape[0]) if "projectile" in out.f else 0,
+                            "escaped": int(out.f["escaped/id"].shape[0]) if "escaped" in out.f else 0}
+    runner = Runner(sim, out, progress, deck_text, "impact", ckpt, console, until=until, extra_counts=extra_counts)
+    runner.extra = lambda: dict(escaped_flag=esc["flag"], **ej)
+    level = progress["surface_level"]
+    L = deck.box.size
+    walls = deck.walls.enabled
+    s = sim.state
+    rg = float(np.mean(s.rad))
+    interval = max(sim.dt, 0.1 * rg / deck.projectile.velocity)
+
+    def ejecta(r):
+        pos = s.pos
+        vel = s.vel
+        pid = s.pid
+        launched = ~np.isnan(ej["launch_time"][pid])
+        init_below = ej["initial_pos"][pid, 2] <= level
+        up = (pos[:, 2] > level) & ~launched & init_below & (vel[:, 2] > 0)
+        if np.any(up):
+            idx = np.flatnonzero(up)
+            back = (pos[idx, 2] - level) / vel[idx, 2]
+            back = np.minimum(back, interval)
+            ids = pid[idx]
+            ej["launch_time"][ids] = sim.time - back
+            ej["launch_pos"][ids] = pos[idx] - vel[idx] * back[:, None]
+            ej["launch_vel"][ids] = vel[idx]
+        outside = pos[:, 2] > L[2]
+        if not walls:
+            outside |= (pos[:, 0] < 0) | (pos[:, 0] > L[0]) | (pos[:, 1] < 0) | (pos[:, 1] > L[1])
+        new = outside & (esc["flag"][pid] == 0)
+        for i in np.flatnonzero(new):
+            esc["flag"][pid[i]] = 1
+            out.append_rows("escaped", dict(id=np.int64(pid[i]), time=sim.time, pos=pos[i].copy(), vel=vel[i].copy()))
+        if progress["t_contact"] is None and s.nb:
+            b = 0
+            k0, k1 = s.bstart[b], s.bstart[b + 1]
+            if k1 > k0:
+                gi = s.bcand[k0:k1]
+                d = np.linalg.norm(s.pos[gi] - s.bpos[b], axis=1)
+                if np.any(d < s.rad[gi] + s.brad[b]):
+                    progress["t_contact"] = sim.time
+
+    def trajectory(r):
+        out.append_rows("projectile", dict(time=sim.time, pos=s.bpos[0].copy(), vel=s.bvel[0].copy(),
+                                           force=s.bfrc[0].copy()))
+
+    runner.add_hook("ejecta", interval, ejecta)
+    runner.add_hook("trajectory", runner.energy_dt, trajectory)
+    with runner:
+        r = runner.run_until(deck.time.end, "impact")
+        if r == "until":
+            out.close()
+            return dict(status="until", checkpoint=str(ckpt), time=sim.time)
+        runner.observe(force_all=True)
+    # records
+    g = out.f.require_group("ejecta")
+    for k, v in ej.items():
+        if k in g:
+            del g[k]
+        g[k] = v
+    g.attrs["surface_level"] = level
+    if "escaped" not in out.f:
+        grp = out.f.create_group("escaped")
+        grp["id"] = np.zeros(0, np.int64)
+        grp["time"] = np.zeros(0)
+        grp["pos"] = np.zeros((0, 3))
+        grp["vel"] = np.zeros((0, 3))
+    tc = progress["t_contact"]
+    out.attrs("impact", t_contact=np.nan if tc is None else tc)
+    e = out.f["energy"]
+    tot = e["total"][...]
+    ke0 = 0.5 * float(s.bmass[0]) * deck.projectile.velocity ** 2
+    err = float((tot[-1] - tot[0]) / ke0) if len(tot) else float("nan")
+    g2 = out.f.require_group("state")
+    save_state(g2, sim)
+    wall = _time.time() - progress.get("wall_start", _time.time())
+    out.attrs(None, complete=True, wall_time=wall, steps=sim.step, final_time=sim.time, energy_error=err)
+    nej = int(np.sum(~np.isnan(ej["launch_time"])))
+    out.close()
+    _write_xdmf(out_path)
+    if ckpt.exists():
+        ckpt.unlink()
+    console.table(f"impact written to {out_path}", [
+        ("grains", s.n), ("simulated time", f"{sim.time:.4g} s"), ("steps", sim.step),
+        ("first contact", "none" if tc is None else f"{tc:.4g} s"),
+        ("ejected grains", nej), ("grains that left the box", int(esc["flag"].sum())),
+        ("energy budget error", f"{err:.2e} of the projectile's kinetic energy"),
+        ("wall time", f"{wall:.1f} s"), ("ParaView", str(out_path.with_suffix(".xdmf")))])
+    return dict(status="done", ejected=nej, energy_error=err, wall=wall, t_contact=tc)
+
+
+def _write_xdmf(out_path):
+    from ..io.xdmf import write_xdmf
+    write_xdmf(out_path)

@@ -1,0 +1,186 @@
+"""The command line: help is instant, bad input exits 2 with a clear message, outputs are
+never overwritten silently, restart is bitwise exact."""
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+EXE = [sys.executable, "-m", "cratersim.cli"]
+
+
+def run(*args, cwd=None, env=None):
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.run(EXE + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, env=e, timeout=600)
+
+
+def test_help_is_instant_and_imports_no_kernels():
+    t = time.perf_counter()
+    r = run("--help")
+    assert r.returncode == 0 and "deposit" in r.stdout and "impact" in r.stdout
+    for cmd in ("check", "deposit", "impact", "restart", "analyse", "demo"):
+        r = run(cmd, "--help")
+        assert r.returncode == 0, r.stderr
+    assert time.perf_counter() - t < 20  # seven interpreter starts, no compile
+    code = ("import sys; sys.argv=['cratersim','--help']\n"
+            "import cratersim.cli as c\n"
+            "try:\n    c.app()\nexcept SystemExit:\n    pass\n"
+            "bad=[m for m in ('numba','h5py','numpy') if m in sys.modules]\n"
+            "print('IMPORTED', bad)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert "IMPORTED []" in r.stdout, r.stdout + r.stderr
+
+
+BAD = {
+    "unknown key": ("[box]\nsize=[0.02,0.02,0.05]\nsizee=1\n", "box.sizee"),
+    "negative radius": ("[particles]\nradius=-1e-3\n", "particles.radius"),
+    "epsilon above 1": ("[contact]\nrestitution=1.5\n", "contact.restitution"),
+    "negative friction": ("[contact]\nfriction=-0.1\n", "contact.friction"),
+    "wrong type": ("[gravity]\ng='strong'\n", "gravity.g"),
+    "box too small": ("[particles]\ncount=100000\n", "random close packing"),
+    "unknown material": ("[particles]\nmaterial='basalt'\n", "basalt"),
+    "count and fill height": ("[particles]\nfill_height=0.01\n", "exactly one"),
+    "bad dt": ("[time]\ndt=-1\n", "time.dt"),
+    "bad damping model": ("[contact]\ndamping='viscous'\n", "contact.damping"),
+    "not toml": ("[box\n", "not valid TOML"),
+}
+
+BASE = """
+[box]
+size = [0.02, 0.02, 0.05]
+[particles]
+radius = 1.0e-3
+count = 100
+material = "quartz"
+[materials.quartz]
+density = 2650.0
+youngs_modulus = 1.0e9
+poisson_ratio = 0.17
+"""
+
+
+def _merge(base, patch):
+    import tomllib
+    from cratersim.deck import deep_merge, to_toml
+    try:
+        extra = tomllib.loads(patch)
+    except tomllib.TOMLDecodeError:
+        return patch
+    return to_toml(deep_merge(tomllib.loads(base), extra))
+
+
+@pytest.mark.parametrize("name", sorted(BAD))
+def test_bad_decks_exit_2_with_the_key(tmp_path, name):
+    patch, expect = BAD[name]
+    p = tmp_path / "bad.toml"
+    p.write_text(_merge(BASE, patch))
+    r = run("check", p)
+    assert r.returncode == 2, (r.stdout, r.stderr)
+    msg = r.stdout + r.stderr
+    assert expect in msg, msg
+    assert "Traceback" not in msg
+    assert str(p.name) in msg or "bad.toml" in msg
+
+
+def test_bad_override_and_missing_file(tmp_path):
+    r = run("check", tmp_path / "nope.toml")
+    assert r.returncode == 2 and "no such deck file" in r.stdout + r.stderr
+    p = tmp_path / "d.toml"
+    p.write_text(BASE)
+    r = run("check", p, "--set", "contact.friction")
+    assert r.returncode == 2 and "KEY.PATH=VALUE" in r.stdout + r.stderr
+    r = run("check", p, "--set", "contact.friction=0.25")
+    assert r.returncode == 0 and "friction = 0.25" in r.stdout
+
+
+def test_check_prints_derived_numbers(tmp_path):
+    p = tmp_path / "d.toml"
+    p.write_text(BASE)
+    r = run("check", p)
+    assert r.returncode == 0, r.stderr
+    for word in ("Rayleigh time", "Hertz contact time", "dt for the fall", "memory estimate", "grains"):
+        assert word in r.stdout
+
+
+def test_foreign_and_truncated_files_are_refused(tmp_path):
+    junk = tmp_path / "junk.h5.ckpt"
+    junk.write_bytes(b"not hdf5 at all")
+    r = run("restart", junk)
+    assert r.returncode == 2 and "not a readable HDF5" in r.stdout + r.stderr
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = 1
+    r = run("restart", other)
+    assert r.returncode == 2 and "not a cratersim file" in r.stdout + r.stderr
+
+
+def test_shipped_decks_validate(tmp_path):
+    decks = sorted((ROOT / "inputs").glob("*.toml"))
+    assert decks
+    for d in decks:
+        from cratersim.deck import read_toml, validate
+        data = read_toml(d)
+        if "impact" in data:
+            continue  # checked with its bed in test_impact
+        validate(data, str(d))
+
+
+def _state_by_id(path):
+    with h5py.File(path) as f:
+        g = f["state"]
+        pid = g["pid"][...]
+        out = {}
+        for k in ("pos", "vel", "omg"):
+            a = g[k][...]
+            b = np.empty_like(a)
+            b[pid] = a
+            out[k] = b
+        return out
+
+
+def test_deposit_restart_is_bitwise_identical(tmp_path, tiny_bed_deck):
+    full = tmp_path / "full.h5"
+    r = run("deposit", tiny_bed_deck, "-o", full, "-q")
+    assert r.returncode == 0, r.stdout + r.stderr
+    part = tmp_path / "part.h5"
+    r = run("deposit", tiny_bed_deck, "-o", part, "-q", "--until", "0.03")
+    assert r.returncode == 0, r.stdout + r.stderr
+    ck = Path(str(part) + ".ckpt")
+    assert ck.exists()
+    r = run("restart", ck, "-q", "--until", "0.083")  # stops again inside the modulus ramp
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = run("restart", ck, "-q")
+    assert r.returncode == 0, r.stdout + r.stderr
+    a, b = _state_by_id(full), _state_by_id(part)
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    with h5py.File(full) as f, h5py.File(part) as g:
+        assert np.array_equal(f["snapshots/time"][...], g["snapshots/time"][...])
+        assert np.array_equal(f["snapshots/pos"][...], g["snapshots/pos"][...])
+        assert np.array_equal(f["energy/total"][...], g["energy/total"][...])
+
+
+def test_outputs_are_not_overwritten(tmp_path, tiny_bed_deck):
+    out = tmp_path / "bed.h5"
+    out.write_bytes(b"precious")
+    r = run("deposit", tiny_bed_deck, "-o", out, "-q")
+    assert r.returncode == 2 and "--force" in r.stdout + r.stderr
+    assert out.read_bytes() == b"precious"
+
+
+def test_blow_up_is_stopped_with_a_message(tmp_path, tiny_bed_deck):
+    out = tmp_path / "bed.h5"
+    r = run("deposit", tiny_bed_deck, "-o", out, "-q", "--set", "time.dt=2e-4")
+    assert r.returncode == 3, r.stdout + r.stderr
+    msg = r.stdout + r.stderr
+    assert "stability guard" in msg and "time.dt" in msg
+    assert "Traceback" not in msg
+    with h5py.File(out) as f:  # nothing non-finite reached the file
+        assert np.all(np.isfinite(f["snapshots/pos"][...]))
+        assert np.all(np.isfinite(f["energy/total"][...]))

@@ -1,0 +1,108 @@
+"""The half Verlet list (CSR nstart/nj) against brute force (kernels.py conventions).
+
+Row i (current sorted index) holds every j > i with |x_j - x_i| < r_i + r_j + skin, the
+positions being those of the last rebuild (state.xref); each pair exactly once.
+"""
+import numpy as np
+import pytest
+
+from physics_scenes import make_deck, make_simulation
+
+N = 500
+R = 1e-3
+SPREAD = 0.4
+BOX = (8 * 2.1 * R * (1 + SPREAD),) * 3
+# a soft material: these tests are about the lists, and a long contact time lets the grains
+# move through many rebuilds in few steps
+SOFT = dict(density=2500.0, youngs_modulus=1e7, poisson_ratio=0.25)
+DT = 4e-6
+
+
+def _random_grains(seed):
+    """N polydisperse spheres, each at a random place inside its own cube of an 8^3 lattice
+    (no overlaps, pair distances spread over the whole cut-off range)."""
+    rng = np.random.default_rng(seed)
+    radii = R * (1.0 + SPREAD * (2.0 * rng.random(N) - 1.0))
+    cube = BOX[0] / 8
+    idx = np.array([(i, j, k) for i in range(8) for j in range(8) for k in range(8)])[:N]
+    room = 0.5 * cube - radii
+    pos = (idx + 0.5) * cube + (2.0 * rng.random((N, 3)) - 1.0) * room[:, None]
+    return pos, radii
+
+
+def _pairs_in_list(sim):
+    s = sim.state
+    pairs = []
+    for i in range(s.n):
+        for k in range(s.nstart[i], s.nstart[i + 1]):
+            j = int(s.nj[k])
+            assert j > i, "half list: row i holds j > i only"
+            a, b = int(s.pid[i]), int(s.pid[j])
+            pairs.append((min(a, b), max(a, b)))
+    return pairs
+
+
+def _brute_force(pos_by_id, rad_by_id, skin):
+    d = pos_by_id[None, :, :] - pos_by_id[:, None, :]
+    d2 = np.einsum("ijk,ijk->ij", d, d)
+    rc = rad_by_id[:, None] + rad_by_id[None, :] + skin
+    iu, ju = np.triu_indices(len(rad_by_id), k=1)
+    sel = d2[iu, ju] < rc[iu, ju] ** 2
+    # pairs within 1e-9 relative of the cut-off are left out of the comparison (round-off)
+    band = np.abs(np.sqrt(d2[iu, ju]) - rc[iu, ju]) < 1e-9 * rc[iu, ju]
+    inside = set(zip(iu[sel & ~band].tolist(), ju[sel & ~band].tolist()))
+    ambiguous = set(zip(iu[band].tolist(), ju[band].tolist()))
+    return inside, ambiguous
+
+
+def _check_list(sim):
+    s = sim.state
+    pairs = _pairs_in_list(sim)
+    listed = set(pairs)
+    assert len(pairs) == len(listed), "a pair appears more than once"
+    xref = np.empty_like(s.xref)
+    xref[s.pid] = s.xref
+    rad = sim.by_id("rad")
+    inside, ambiguous = _brute_force(xref, rad, sim.skin_abs)
+    assert inside - listed == set(), "pairs within r_i + r_j + skin missing from the list"
+    assert listed - inside - ambiguous == set(), "pairs beyond r_i + r_j + skin in the list"
+    return len(listed)
+
+
+@pytest.mark.parametrize("skin", [0.3, 1.0])
+def test_verlet_list_equals_brute_force(skin):
+    pos, rad = _random_grains(11)
+    deck = make_deck(material=SOFT, radius=R, count=N, box=BOX, radius_spread=SPREAD,
+                     walls=True, g=9.8, friction=0.5, restitution=0.5, skin=skin)
+    rng = np.random.default_rng(12)
+    sim = make_simulation(deck, pos, rad, vel=rng.standard_normal((N, 3)))
+    assert sim.skin_abs == pytest.approx(skin * rad.max())
+    sim.set_dt(DT)
+    sim.advance(1)
+    npairs = _check_list(sim)
+    assert npairs > N // 4, "the test needs many pairs"
+    # let the grains move through several automatic rebuilds (and re-sorts), check again
+    rebuilds = int(sim.ip[7])
+    for _ in range(10):
+        sim.advance(20)
+        npairs = max(npairs, _check_list(sim))
+    assert sim.ip[7] - rebuilds >= 3, "the grains must have moved through rebuilds"
+
+
+def test_list_holds_every_contact_between_rebuilds():
+    """Between rebuilds the list must still hold every touching pair (skin/2 criterion)."""
+    pos, rad = _random_grains(13)
+    deck = make_deck(material=SOFT, radius=R, count=N, box=BOX, radius_spread=SPREAD,
+                     walls=True, g=9.8, friction=0.5, restitution=0.5)
+    rng = np.random.default_rng(14)
+    sim = make_simulation(deck, pos, rad, vel=rng.standard_normal((N, 3)))
+    sim.set_dt(DT)
+    touching_seen = 0
+    for _ in range(150):
+        sim.advance(1)
+        listed = set(_pairs_in_list(sim))
+        touching, _ = _brute_force(sim.by_id("pos"), sim.by_id("rad"), 0.0)
+        assert touching - listed == set(), "a touching pair is missing from the list"
+        touching_seen += len(touching)
+    assert touching_seen > 150
+    assert sim.ip[7] >= 4, "the grains must have moved through rebuilds"
