@@ -4,9 +4,10 @@ The bed file is read, never modified.  The projectile starts with its lowest poi
 projectile.gap grain radii above the highest grain within a projectile radius of the impact
 axis (box centre), moving at U at projectile.angle from the vertical (in the x-z plane).
 
-Ejecta (model.md sec. 4): a grain is ejected the first time its centre rises above the
-pre-impact surface level (the bed's surface_height); its launch time, position and velocity
-are interpolated to that crossing.  Checked every `ejecta` interval (a tenth of a grain radius
+Ejecta (model.md sec. 4): a grain is ejected the first time it rises wholly above the
+pre-impact surface level h (the bed's surface_height), i.e. its centre crosses h + r moving
+up; grains that merely jostle in the surface layer are not ejecta.  Its launch time,
+position and velocity are interpolated back to that crossing.  Checked every `ejecta` interval (a tenth of a grain radius
 of travel at the impact speed, or finer).  Grains whose centre leaves the box (above the box
 top, or outside the side walls when there are none) are recorded once in /escaped; they are
 kept in the simulation.
@@ -147,11 +148,12 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
         vel = s.vel
         pid = s.pid
         launched = ~np.isnan(ej["launch_time"][pid])
-        init_below = ej["initial_pos"][pid, 2] <= level
-        up = (pos[:, 2] > level) & ~launched & init_below & (vel[:, 2] > 0)
+        cross = level + s.rad
+        init_below = ej["initial_pos"][pid, 2] <= cross
+        up = (pos[:, 2] > cross) & ~launched & init_below & (vel[:, 2] > 0)
         if np.any(up):
             idx = np.flatnonzero(up)
-            back = (pos[idx, 2] - level) / vel[idx, 2]
+            back = (pos[idx, 2] - cross[idx]) / vel[idx, 2]
             back = np.minimum(back, interval)
             ids = pid[idx]
             ej["launch_time"][ids] = sim.time - back
@@ -192,6 +194,7 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
             del g[k]
         g[k] = v
     g.attrs["surface_level"] = level
+    g.attrs["criterion"] = "centre crosses surface_level + grain radius moving up"
     if "escaped" not in out.f:
         grp = out.f.create_group("escaped")
         grp["id"] = np.zeros(0, np.int64)

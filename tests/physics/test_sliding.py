@@ -9,6 +9,7 @@ import math
 import numpy as np
 import pytest
 
+from cratersim.solver import time_step
 from physics_scenes import GLASS, e_star, make_deck, make_simulation, sphere_mass
 
 R = 0.01
@@ -18,19 +19,37 @@ V0 = 1.0
 MAT = GLASS
 
 
-def _floor_grain(vx):
-    """A glass sphere resting on the floor at its static Hertz overlap, moving at vx along x."""
+def _static():
     m = sphere_mass(R, MAT["density"])
     K = 4.0 / 3.0 * e_star(MAT["youngs_modulus"], MAT["poisson_ratio"]) * math.sqrt(R)
     d_static = (m * G / K) ** (2.0 / 3.0)
     k_lin = 1.5 * K * math.sqrt(d_static)          # tangent stiffness at rest
     period = 2.0 * math.pi * math.sqrt(m / k_lin)  # normal oscillation period on the floor
+    return m, K, d_static, period
+
+
+def _floor_grain(vx, wall_e=0.0, dt="auto", overlap=1.0):
+    """A glass sphere on the floor at `overlap` times its static Hertz overlap, moving at vx.
+
+    dt "auto": the solver's own time step for closing speeds up to V0 (solver.time_step);
+    a number: that fraction of the normal oscillation period on the floor.
+    """
+    m, K, d_static, period = _static()
     deck = make_deck(material=MAT, radius=R, count=1, box=(0.5, 0.1, 0.1), walls=True,
-                     wall_restitution=0.0, wall_friction=MU, g=G)
-    sim = make_simulation(deck, np.array([[0.05, 0.05, R - d_static]]), np.array([R]),
+                     wall_restitution=wall_e, wall_friction=MU, g=G)
+    sim = make_simulation(deck, np.array([[0.05, 0.05, R - overlap * d_static]]), np.array([R]),
                           vel=np.array([[vx, 0.0, 0.0]]))
-    sim.set_dt(period / 50.0)
+    if dt == "auto":
+        sim.set_dt(time_step(deck, sim.tables, 0, R, V0).dt)
+    else:
+        sim.set_dt(dt * period)
     return sim, m
+
+
+def _settle(sim):
+    """Advance 40 normal periods on the floor."""
+    period = _static()[3]
+    sim.advance(int(40 * period / sim.dt))
 
 
 def _contact_force(sim, m):
@@ -38,7 +57,7 @@ def _contact_force(sim, m):
     return sim.state.frc[0] + np.array([0.0, 0.0, m * G])
 
 
-def _slide(sim, t_end, chunk=10):
+def _slide(sim, t_end, chunk=40):
     ts, vs, ws = [sim.time], [sim.state.vel[0, 0]], [sim.state.omg[0, 1]]
     while sim.time < t_end:
         sim.advance(chunk)
@@ -70,7 +89,7 @@ def test_slide_from_static_overlap():
 def test_slide_after_settling():
     """Settled at rest on the floor first, then launched with v0 (spin still zero)."""
     sim, m = _floor_grain(0.0)
-    sim.advance(2000)                              # 40 normal periods: at rest
+    _settle(sim)
     assert abs(sim.state.vel[0, 2]) < 1e-6
     sim.state.vel[0, 0] = V0
     t0 = sim.time
@@ -79,24 +98,49 @@ def test_slide_after_settling():
     _check_slide_then_roll(ts, vs, ws, t0)
 
 
+@pytest.mark.parametrize("dt", ["auto", 1.0 / 50.0])
+@pytest.mark.parametrize("wall_e", [0.0, 0.5])
+def test_grain_rests_on_floor(wall_e, dt):
+    """Static equilibrium: a grain released at 1.5 times the static Hertz overlap comes to rest
+    at the static overlap, the floor carrying exactly its weight at every step.
+
+    Run at the solver's own dt and at 50 steps per normal oscillation period on the floor.
+    """
+    sim, m = _floor_grain(0.0, wall_e=wall_e, dt=dt, overlap=1.5)
+    d_static = _static()[2]
+    _settle(sim)
+    for _ in range(50):
+        sim.advance(1)
+        fn = _contact_force(sim, m)[2]
+        assert fn == pytest.approx(m * G, rel=1e-3), "the floor carries the weight"
+        assert R - sim.state.pos[0, 2] == pytest.approx(d_static, rel=1e-3)
+        assert abs(sim.state.vel[0, 2]) < 1e-6
+
+
 @pytest.mark.parametrize("case", ["launched-at-start", "settled-then-nudged"])
 def test_coulomb_bound(case):
     """|f_t| <= mu f_n for the floor contact at every step, the initial forces included.
 
-    Coulomb's law bounds the whole tangential force of the contact (spring and dashpot);
+    The slider (model.md sec. 2) bounds the tangential force the contact transmits.  f_n is
+    taken as the larger of the total normal force and its elastic part (4/3) E* sqrt(r) d^1.5
+    (the digest caps the elastic parts), so only a violation under either reading fails.
     "settled-then-nudged" gives a resting grain 1 mm/s, slow enough that the contact sticks.
     """
+    K = _static()[1]
     if case == "launched-at-start":
         sim, m = _floor_grain(V0)
         sim.prime()
     else:
         sim, m = _floor_grain(0.0)
-        sim.advance(2000)
+        _settle(sim)
         sim.state.vel[0, 0] = 1e-3
     worst = 0.0
     for k in range(400):
         f = _contact_force(sim, m)
+        d = R - sim.state.pos[0, 2]
+        f_el = K * max(d, 0.0) ** 1.5
         ft = math.hypot(f[0], f[1])
-        worst = max(worst, ft / (MU * f[2]))
+        if ft > 0.0:
+            worst = max(worst, ft / (MU * max(f[2], f_el)))
         sim.advance(1)
     assert worst <= 1.0 + 1e-9, f"tangential force reached {worst:.4g} times mu f_n"

@@ -1,0 +1,154 @@
+"""Throughput on a settled frictional Hertz bed: particle-steps per second, thread scaling,
+the saving of each feature a scene can leave out, and memory per grain.
+
+The bed is the peers' settled stiff bed (../shared/peers/liggghts/beds/bed_stiff.data:
+25,000 quartz grains of radius 1 mm, 4 x 4 cm box, E = 9.4e10 Pa), so that the same grains can
+be timed in LIGGGHTS and LAMMPS; --tile 2 puts four copies side by side (100,000 grains).
+Every configuration is timed `--repeat` times, alternating, and the median is printed, with
+ratios measured in this one run.
+
+    python bench/bed_throughput.py                 # 25k grains
+    python bench/bed_throughput.py --tile 2        # 100k grains
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_BED = HERE.parent.parent / "shared" / "peers" / "liggghts" / "beds" / "bed_stiff.data"
+
+
+def read_lammps_data(path):
+    """atom_style sphere data file: id type diameter density x y z."""
+    lines = Path(path).read_text().splitlines()
+    box = {}
+    start = None
+    for k, ln in enumerate(lines):
+        p = ln.split()
+        if len(p) >= 4 and p[2:4] in (["xlo", "xhi"], ["ylo", "yhi"], ["zlo", "zhi"]):
+            box[p[2][0]] = (float(p[0]), float(p[1]))
+        if ln.startswith("Atoms"):
+            start = k + 2
+            break
+    rows = []
+    for ln in lines[start:]:
+        p = ln.split()
+        if len(p) < 7:
+            if rows:
+                break
+            continue
+        rows.append([float(x) for x in p[:7]])
+    a = np.array(rows)
+    order = np.argsort(a[:, 0])
+    a = a[order]
+    return dict(id=a[:, 0].astype(np.int64) - 1, radius=0.5 * a[:, 2], density=a[:, 3], pos=a[:, 4:7], box=box)
+
+
+def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7):
+    from cratersim.deck import validate
+    mu = 0.5 if friction else 0.0
+    return validate({
+        "box": {"size": list(L)},
+        "particles": {"radius": 1e-3, "count": 1, "material": "quartz"},
+        "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
+        "contact": {"restitution": 0.4, "friction": mu},
+        "walls": {"restitution": 0.4, "friction": mu, "enabled": walls},
+        "gravity": {"g": 9.8 if gravity else 0.0},
+        "time": {"dt": dt},
+        "neighbour": {"skin": 0.3},
+    }, "bench")
+
+
+def build(bed, tile, **kw):
+    from cratersim.scene import make_simulation
+    (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
+    Lx, Ly = x1 - x0, y1 - y0
+    pos = bed["pos"] - np.array([x0, y0, 0.0])
+    P, R = [], []
+    for i in range(tile):
+        for j in range(tile):
+            P.append(pos + np.array([i * Lx, j * Ly, 0.0]))
+            R.append(bed["radius"])
+    pos = np.concatenate(P)
+    rad = np.concatenate(R)
+    L = (tile * Lx, tile * Ly, max(0.02, float(pos[:, 2].max()) * 1.5))
+    deck = make_deck(L, **kw)
+    sim = make_simulation(deck, pos, rad, grid_top=L[2])
+    sim.set_dt(deck.time.dt)
+    sim.prime()
+    return sim
+
+
+def time_run(sim, steps):
+    t = time.perf_counter()
+    sim.advance(steps)
+    return sim.state.n * steps / (time.perf_counter() - t)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--bed", default=str(DEFAULT_BED), help="LAMMPS data file of a settled bed")
+    ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (t=2: 100k grains)")
+    ap.add_argument("--steps", type=int, default=600)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args(argv)
+    if not Path(args.bed).exists():
+        print(f"bench: settled bed {args.bed} not found (the peers' bed_stiff.data); pass --bed", file=sys.stderr)
+        return 2
+    import numba
+    from rich.console import Console
+    from rich.table import Table
+    bed = read_lammps_data(args.bed)
+    maxthreads = numba.config.NUMBA_NUM_THREADS
+    configs = [("full model", dict()), ("no friction/rotation (mu=0)", dict(friction=False)),
+               ("no gravity", dict(gravity=False)), ("no walls", dict(walls=False))]
+    sims = {}
+    rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    for name, kw in configs:
+        sims[name] = build(bed, args.tile, **kw)
+    n = sims["full model"].state.n
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    # warm-up (compile + caches), then alternate configurations and thread counts
+    for s in sims.values():
+        s.advance(20)
+    threads = sorted({1, maxthreads})
+    res = {(name, t): [] for name, _ in configs for t in threads}
+    for _ in range(args.repeat):
+        for t in threads:
+            numba.set_num_threads(t)
+            for name, _ in configs:
+                res[(name, t)].append(time_run(sims[name], args.steps))
+    med = {k: statistics.median(v) for k, v in res.items()}
+    con = Console()
+    tb = Table(title=f"settled Hertz bed, {n} grains, {args.steps} steps x {args.repeat} (median), "
+                     f"dt = {sims['full model'].dt:.4g} s")
+    tb.add_column("configuration")
+    for t in threads:
+        tb.add_column(f"{t} thread{'s' if t > 1 else ''}: particle-steps/s")
+    tb.add_column("ratio to full model")
+    for name, _ in configs:
+        tb.add_row(name, *[f"{med[(name, t)]:.3g}" for t in threads],
+                   f"{med[(name, threads[-1])] / med[('full model', threads[-1])]:.2f}x")
+    con.print(tb)
+    if len(threads) > 1:
+        con.print(f"thread scaling, full model: {threads[-1]} threads / 1 thread = "
+                  f"{med[('full model', threads[-1])] / med[('full model', 1)]:.2f}x")
+    s = sims["full model"].state
+    con.print(f"contacts per grain {2 * sims['full model'].energies()['contacts'] / n:.2f}, "
+              f"pairs in the Verlet list per grain {s.nstart[n] / n:.2f}")
+    con.print(f"state arrays: {s.bytes() / n:.0f} bytes per grain; peak RSS growth for the "
+              f"{len(configs)} simulations: {(rss - rss0) * 1024 / (len(configs) * n):.0f} bytes per grain "
+              f"(peak RSS {rss / 1024:.0f} MB)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

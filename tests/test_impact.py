@@ -1,0 +1,98 @@
+"""End to end: a tiny impact forms a crater, records ejecta, closes its energy budget, and its
+output opens with the analysis and in ParaView (the XDMF points at datasets that exist)."""
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from _decks import TINY_BED
+
+EXE = [sys.executable, "-m", "cratersim.cli"]
+BED = TINY_BED.replace("size = [0.012, 0.012, 0.03]", "size = [0.03, 0.03, 0.04]").replace(
+    "count = 200", "count = 1600").replace("end = 0.08", "end = 0.25")
+IMPACT = """
+[impact]
+bed = "bed.h5"
+[projectile]
+radius = 1.5e-3
+velocity = 15.0
+[time]
+end = 0.012
+[output]
+interval = 0.002
+energy_interval = 0.0005
+checkpoint_wall = 0
+"""
+
+
+def run(*args, cwd):
+    return subprocess.run(EXE + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def impact_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("impact")
+    (d / "bed.toml").write_text(BED)
+    (d / "impact.toml").write_text(IMPACT)
+    r = run("deposit", "bed.toml", "-o", "bed.h5", "-q", cwd=d)
+    assert r.returncode == 0, r.stdout + r.stderr
+    r = run("impact", "impact.toml", "-o", "run.h5", "-q", cwd=d)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return d
+
+
+def test_bed_settles_to_loose_packing(impact_run):
+    with h5py.File(impact_run / "bed.h5") as f:
+        b = f["bed"].attrs
+        assert 0.38 <= b["porosity"] <= 0.46, b["porosity"]
+        assert 3.0 < b["contacts_per_grain"] < 7.0
+
+
+def test_crater_ejecta_and_energy(impact_run):
+    from cratersim.analysis.report import analyse_run
+    with h5py.File(impact_run / "run.h5") as f:
+        assert f.attrs["complete"]
+        assert abs(f.attrs["energy_error"]) < 0.01  # the budget closes within 1 % of the impact energy
+        lt = f["ejecta/launch_time"][...]
+        assert np.sum(np.isfinite(lt)) > 0  # ejecta recorded
+        assert np.isfinite(f["impact"].attrs["t_contact"])
+        e = f["energy"]
+        for c in ("kinetic", "dissipated_normal", "dissipated_tangential", "total"):
+            assert np.all(np.isfinite(e[c][...]))
+        a = float(f["impact"].attrs["radius"])
+    s = analyse_run(str(impact_run / "run.h5"))
+    tr = s["transient"] if "transient" in s else s["crater"]["transient"]
+    depth = tr.get("depth", tr.get("depth_at_max"))
+    radius = tr.get("radius")
+    assert depth > 0
+    assert radius > a
+
+
+def test_paraview_sidecar_points_at_existing_datasets(impact_run):
+    x = (impact_run / "run.xdmf").read_text()
+    refs = set(re.findall(r"run\.h5:(/[\w/]+)", x))
+    assert {"/snapshots/pos", "/snapshots/vel", "/grains/radius", "/grains/id"} <= refs
+    with h5py.File(impact_run / "run.h5") as f:
+        for r in refs:
+            assert r in f
+        n = f["grains/id"].shape[0]
+        S = f["snapshots/time"].shape[0]
+    assert f'NumberOfElements="{n}"' in x
+    assert x.count("<Grid Name=\"t") == S
+
+
+def test_bed_file_is_not_modified(impact_run):
+    with h5py.File(impact_run / "bed.h5") as f:
+        assert f.attrs["kind"] == "bed"
+        assert "ejecta" not in f
+
+
+def test_analyse_command(impact_run):
+    r = run("analyse", "run.h5", "-d", "ana", cwd=impact_run)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (impact_run / "ana" / "summary.json").exists()
