@@ -47,9 +47,10 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     """Hertz spring-dashpot + Coulomb slider for one contact (model.md eqs. 1-8).
 
     n points from i to j, dn > 0 the overlap.  v: contact-point velocity of j relative to i
-    at the half step (it integrates the tangential displacement, as positions are); u: the
-    same at the full step, predicted as v + dt/2 a_(n-1) (it drives the dashpots and the
-    energy bookkeeping, which is then second order in dt like the integrator).
+    at the half step (it integrates the tangential displacement, as positions are, and drives
+    the dashpots: stable for strong damping); u: the same at the full step, predicted as
+    v + dt/2 a_(n-1): the work of a force F_n over a velocity-Verlet step is F_n . v_n dt, so
+    booking dissipation with u makes the energy budget second order in dt like the integrator.
     alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: tangential
     (eta_s = alpha_t sqrt(m* k_s)), see physics/contact.py.
     Returns the force on i, the tangential force g on i (for torques), the energy dissipated by
@@ -60,9 +61,10 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     sq = math.sqrt(reff * dn)
     kn = 4.0 / 3.0 * est * sq
     fel = kn * dn
+    vdot = vx * nx + vy * ny + vz * nz
     udot = ux * nx + uy * ny + uz * nz
-    un = -udot  # closing speed (> 0 approaching)
-    fn = fel + alpha * math.sqrt(meff * kn) * un
+    un = -udot  # closing speed (> 0 approaching), full step
+    fn = fel - alpha * math.sqrt(meff * kn) * vdot
     if fn < 0.0:
         fn = 0.0  # no attraction at the end of a contact
     dis_n = (fn - fel) * un * dt
@@ -70,7 +72,6 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     fy = -fn * ny
     fz = -fn * nz
     if tangent:
-        vdot = vx * nx + vy * ny + vz * nz
         tx = vx - vdot * nx
         ty = vy - vdot * ny
         tz = vz - vdot * nz
@@ -97,28 +98,23 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
         hy += ty * dt
         hz += tz * dt
         ks = ktr * kn
-        sx = ks * hx
-        sy = ks * hy
-        sz = ks * hz
-        s2 = sx * sx + sy * sy + sz * sz
+        eta = alpha_t * math.sqrt(meff * ks)
+        gx = ks * hx + eta * tx
+        gy = ks * hy + eta * ty
+        gz = ks * hz + eta * tz
+        g2 = gx * gx + gy * gy + gz * gz
         cap = mu * fel
-        if s2 > cap * cap:
-            # sliding: the elastic part is capped at mu * elastic normal force; no dashpot
-            if s2 > 0.0:
-                sc = cap / math.sqrt(s2)
-            else:
-                sc = 0.0
-            hx *= sc
-            hy *= sc
-            hz *= sc
-            gx = ks * hx
-            gy = ks * hy
-            gz = ks * hz
-        else:
-            eta = alpha_t * math.sqrt(meff * ks)
-            gx = sx + eta * wx
-            gy = sy + eta * wy
-            gz = sz + eta * wz
+        if g2 > cap * cap:
+            # sliding: the tangential force is mu times the elastic normal force, along the
+            # trial force; the spring is reset to hold all of it (no dashpot while sliding)
+            sc = cap / math.sqrt(g2)
+            gx *= sc
+            gy *= sc
+            gz *= sc
+            if ks > 0.0:
+                hx = gx / ks
+                hy = gy / ks
+                hz = gz / ks
         h[k, 0] = hx
         h[k, 1] = hy
         h[k, 2] = hz
@@ -508,17 +504,21 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, his
             ux = vx + dv[j, 0] - dv[i, 0]
             uy = vy + dv[j, 1] - dv[i, 1]
             uz = vz + dv[j, 2] - dv[i, 2]
+            # one contact point in the middle of the overlap: lever arms ci + cj = distance,
+            # so contact moments balance and angular momentum is conserved
+            ci = ri - 0.5 * dn
+            cj = rj - 0.5 * dn
             if tangent:
-                # contact point velocities: i at +ri n, j at -rj n
-                wx = -rj * omg[j, 0] - ri * omg[i, 0]
-                wy = -rj * omg[j, 1] - ri * omg[i, 1]
-                wz = -rj * omg[j, 2] - ri * omg[i, 2]
+                # contact point velocities: i at +ci n, j at -cj n
+                wx = -cj * omg[j, 0] - ci * omg[i, 0]
+                wy = -cj * omg[j, 1] - ci * omg[i, 1]
+                wz = -cj * omg[j, 2] - ci * omg[i, 2]
                 vx += wy * nz - wz * ny
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
-                wx -= rj * dw[j, 0] + ri * dw[i, 0]
-                wy -= rj * dw[j, 1] + ri * dw[i, 1]
-                wz -= rj * dw[j, 2] + ri * dw[i, 2]
+                wx -= cj * dw[j, 0] + ci * dw[i, 0]
+                wy -= cj * dw[j, 1] + ci * dw[i, 1]
+                wz -= cj * dw[j, 2] + ci * dw[i, 2]
                 ux += wy * nz - wz * ny
                 uy += wz * nx - wx * nz
                 uz += wx * ny - wy * nx
@@ -538,12 +538,12 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, his
                 cx = ny * gz - nz * gy
                 cy = nz * gx - nx * gz
                 cz = nx * gy - ny * gx
-                pt[k, 0] = cx
-                pt[k, 1] = cy
-                pt[k, 2] = cz
-                txi += ri * cx
-                tyi += ri * cy
-                tzi += ri * cz
+                pt[k, 0] = cj * cx  # the torque on j
+                pt[k, 1] = cj * cy
+                pt[k, 2] = cj * cz
+                txi += ci * cx
+                tyi += ci * cy
+                tzi += ci * cz
         frc[i, 0] += fxi
         frc[i, 1] += fyi
         frc[i, 2] += fzi
@@ -580,10 +580,9 @@ def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
         frc[j, 1] += fy
         frc[j, 2] += fz
         if tangent:
-            rj = rad[j]
-            trq[j, 0] += rj * tx
-            trq[j, 1] += rj * ty
-            trq[j, 2] += rj * tz
+            trq[j, 0] += tx
+            trq[j, 1] += ty
+            trq[j, 2] += tz
 
 
 @njit(parallel=True, **JIT)
@@ -635,16 +634,17 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl
             ux = vx - dv[i, 0]
             uy = vy - dv[i, 1]
             uz = vz - dv[i, 2]
+            ci = ri - dn  # the contact point lies on the wall plane
             if tangent:
-                wx = -ri * omg[i, 0]
-                wy = -ri * omg[i, 1]
-                wz = -ri * omg[i, 2]
+                wx = -ci * omg[i, 0]
+                wy = -ci * omg[i, 1]
+                wz = -ci * omg[i, 2]
                 vx += wy * nz - wz * ny
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
-                wx -= ri * dw[i, 0]
-                wy -= ri * dw[i, 1]
-                wz -= ri * dw[i, 2]
+                wx -= ci * dw[i, 0]
+                wy -= ci * dw[i, 1]
+                wz -= ci * dw[i, 2]
                 ux += wy * nz - wz * ny
                 uy += wz * nx - wx * nz
                 uz += wx * ny - wy * nx
@@ -655,9 +655,9 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl
             frc[i, 1] += fy
             frc[i, 2] += fz
             if tangent:
-                trq[i, 0] += ri * (ny * gz - nz * gy)
-                trq[i, 1] += ri * (nz * gx - nx * gz)
-                trq[i, 2] += ri * (nx * gy - ny * gx)
+                trq[i, 0] += ci * (ny * gz - nz * gy)
+                trq[i, 1] += ci * (nz * gx - nx * gz)
+                trq[i, 2] += ci * (nx * gy - ny * gx)
             acc[i, 2] += dsn + dst
 
 
@@ -707,16 +707,18 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
             ux = vx + bdv[b, 0] - dv[i, 0]
             uy = vy + bdv[b, 1] - dv[i, 1]
             uz = vz + bdv[b, 2] - dv[i, 2]
+            ci = ri - 0.5 * dn
+            cb = rb - 0.5 * dn
             if tangent:
-                wx = -rb * bomg[b, 0] - ri * omg[i, 0]
-                wy = -rb * bomg[b, 1] - ri * omg[i, 1]
-                wz = -rb * bomg[b, 2] - ri * omg[i, 2]
+                wx = -cb * bomg[b, 0] - ci * omg[i, 0]
+                wy = -cb * bomg[b, 1] - ci * omg[i, 1]
+                wz = -cb * bomg[b, 2] - ci * omg[i, 2]
                 vx += wy * nz - wz * ny
                 vy += wz * nx - wx * nz
                 vz += wx * ny - wy * nx
-                wx -= rb * bdw[b, 0] + ri * dw[i, 0]
-                wy -= rb * bdw[b, 1] + ri * dw[i, 1]
-                wz -= rb * bdw[b, 2] + ri * dw[i, 2]
+                wx -= cb * bdw[b, 0] + ci * dw[i, 0]
+                wy -= cb * bdw[b, 1] + ci * dw[i, 1]
+                wz -= cb * bdw[b, 2] + ci * dw[i, 2]
                 ux += wy * nz - wz * ny
                 uy += wz * nx - wx * nz
                 uz += wx * ny - wy * nx
@@ -846,13 +848,15 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, 
                 bfrc[b, 1] -= bf[k, 1]
                 bfrc[b, 2] -= bf[k, 2]
                 if tangent:
-                    ri = rad[i]
-                    trq[i, 0] += ri * bt[k, 0]
-                    trq[i, 1] += ri * bt[k, 1]
-                    trq[i, 2] += ri * bt[k, 2]
-                    btrq[b, 0] += rb * bt[k, 0]
-                    btrq[b, 1] += rb * bt[k, 1]
-                    btrq[b, 2] += rb * bt[k, 2]
+                    hdn = 0.5 * bovl[k] * rad[i]  # half the overlap
+                    ci = rad[i] - hdn
+                    cb = rb - hdn
+                    trq[i, 0] += ci * bt[k, 0]
+                    trq[i, 1] += ci * bt[k, 1]
+                    trq[i, 2] += ci * bt[k, 2]
+                    btrq[b, 0] += cb * bt[k, 0]
+                    btrq[b, 1] += cb * bt[k, 1]
+                    btrq[b, 2] += cb * bt[k, 2]
                 bacc[b, 0] += bdis[k, 0]
                 bacc[b, 1] += bdis[k, 1]
                 if bovl[k] > ovl[i]:

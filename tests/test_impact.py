@@ -66,11 +66,9 @@ def test_crater_ejecta_and_energy(impact_run):
             assert np.all(np.isfinite(e[c][...]))
         a = float(f["impact"].attrs["radius"])
     s = analyse_run(str(impact_run / "run.h5"))
-    tr = s["transient"] if "transient" in s else s["crater"]["transient"]
-    depth = tr.get("depth", tr.get("depth_at_max"))
-    radius = tr.get("radius")
-    assert depth > 0
-    assert radius > a
+    assert s["max_depth"] > 0
+    assert s["transient_radius"] > a  # the crater is wider than the projectile
+    assert s["pi_R"] > 0 and s["pi_2"] > 0
 
 
 def test_paraview_sidecar_points_at_existing_datasets(impact_run):

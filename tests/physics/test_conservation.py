@@ -1,9 +1,7 @@
 """Conservation laws of the closed system (no walls, no gravity): momentum, angular momentum,
 Newton's third law, and energy (epsilon = 1, mu = 0) at the integrator's order."""
-import math
 
 import numpy as np
-import pytest
 
 from physics_scenes import (GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation,
                             min_gap, momenta, sphere_mass)

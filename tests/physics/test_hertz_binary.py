@@ -4,7 +4,6 @@ Theory (physics_scenes.hertz_theory) is derived from energy conservation of the 
 spring, not taken from the simulator; the closed forms in cratersim.physics.contact are
 checked against it as well.
 """
-import math
 
 import numpy as np
 import pytest
