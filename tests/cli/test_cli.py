@@ -184,3 +184,44 @@ def test_blow_up_is_stopped_with_a_message(tmp_path, tiny_bed_deck):
     with h5py.File(out) as f:  # nothing non-finite reached the file
         assert np.all(np.isfinite(f["snapshots/pos"][...]))
         assert np.all(np.isfinite(f["energy/total"][...]))
+
+
+def test_every_shipped_bed_deck_runs_a_few_steps(tmp_path):
+    """Each bed deck in inputs/ validates and runs a few steps (stopped with --until); the
+    paper-size decks with fewer grains, which is enough to run their physics."""
+    from cratersim.deck import read_toml
+    decks = sorted((ROOT / "inputs").glob("*bed*.toml"))
+    assert len(decks) >= 3
+    for d in decks:
+        out = tmp_path / (d.stem + ".h5")
+        p = read_toml(d)["particles"]
+        fewer = []
+        if p.get("count", 0) > 5000:
+            fewer = ["--set", "particles.count=3000"]
+        elif "fill_height" in p and read_toml(d)["box"]["size"][0] > 0.05:
+            fewer = ["--set", "particles.fill_height=0.0015"]
+        r = run("deposit", d, "-o", out, "-q", "--until", "2e-5", "--set", "output.checkpoint_wall=0", *fewer)
+        assert r.returncode == 0, (d, r.stdout + r.stderr)
+        assert Path(str(out) + ".ckpt").exists()
+
+
+def test_sigterm_writes_a_checkpoint_and_restart_finishes(tmp_path, tiny_bed_deck):
+    import signal
+    out = tmp_path / "bed.h5"
+    p = subprocess.Popen(EXE + ["deposit", str(tiny_bed_deck), "-o", str(out), "-q",
+                                "--set", "time.end=5", "--set", "deposit.settle_speed=1e-9"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    ck = Path(str(out) + ".ckpt")
+    t0 = time.time()
+    while time.time() - t0 < 120:  # wait until it is stepping (the output exists)
+        if out.exists():
+            break
+        time.sleep(0.2)
+    time.sleep(2.0)
+    p.send_signal(signal.SIGTERM)
+    stdout, stderr = p.communicate(timeout=120)
+    assert p.returncode == 130, stdout + stderr
+    assert "checkpoint written" in stdout + stderr
+    assert ck.exists()
+    r = run("restart", ck, "-q", "--until", "0.02")
+    assert r.returncode == 0, r.stdout + r.stderr
