@@ -134,10 +134,14 @@ def main(argv=None):
     for t in threads:
         tb.add_column(f"{t} thread{'s' if t > 1 else ''}: particle-steps/s")
     tb.add_column("ratio to full model")
+    tb.add_column("contacts/grain at end")
     for name, _ in configs:
+        c = 2 * sims[name].energies()["contacts"] / n
         tb.add_row(name, *[f"{med[(name, t)]:.3g}" for t in threads],
-                   f"{med[(name, threads[-1])] / med[('full model', threads[-1])]:.2f}x")
+                   f"{med[(name, threads[-1])] / med[('full model', threads[-1])]:.2f}x", f"{c:.2f}")
     con.print(tb)
+    con.print("(a configuration that loses contacts, e.g. a bed freed of its walls relaxing, is cheaper "
+              "for that reason too: compare the contacts column)")
     if len(threads) > 1:
         con.print(f"thread scaling, full model: {threads[-1]} threads / 1 thread = "
                   f"{med[('full model', threads[-1])] / med[('full model', 1)]:.2f}x")
