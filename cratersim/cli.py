@@ -151,6 +151,31 @@ def demo(outdir: Path = typer.Option(Path("demo"), "--outdir", "-d", help="where
     _guard(go)
 
 
+@app.command()
+def verify(outdir: Path = typer.Option(Path("verify"), "--outdir", "-d", help="where verify.json and the figures go"),
+           full: bool = typer.Option(False, "--full", help="more settings and a finer reference (longer)"),
+           chung_ooi: bool = typer.Option(True, "--chung-ooi/--no-chung-ooi", help="also run the Chung & Ooi (2011) benchmarks"),
+           threads: Optional[int] = typer.Option(None, "--threads", help="numba threads"),
+           quiet: bool = typer.Option(False, "--quiet", "-q", help="no tables")):
+    """Work-precision report: error against run time for dt, skin, softened modulus, elevated g."""
+    con = _setup(threads, quiet)
+
+    def go():
+        from .verify.workprecision import print_report, run
+        rep = run(outdir, quick=not full, console=con)
+        if chung_ooi:
+            try:
+                from .verify import chung_ooi as co
+            except ImportError:
+                co = None
+            if co is not None and hasattr(co, "run_all"):
+                rep["chung_ooi"] = co.run_all(plots_dir=str(outdir))
+        if not quiet:
+            print_report(rep, con.rc)
+        con.print(f"report: {Path(outdir) / 'verify.json'}; figure: {rep.get('figure')}")
+    _guard(go)
+
+
 def main():  # pragma: no cover
     app()
 

@@ -1,0 +1,322 @@
+"""Work-precision report: for each knob that trades accuracy for run time, the error it causes
+against the run time it costs, measured on this machine in one run.
+
+Knobs and measures:
+* time.safety (dt as a fraction of min(Rayleigh time, Hertz time / 5)):
+  - binary Hertz collision at 1 m/s: errors of contact time and peak force (epsilon = 1) and of
+    the realised restitution (calibrated epsilon = 0.4) against theory;
+  - a small impact: crater radius, maximum depth, its time and the ejecta count against a
+    reference run at safety / 8 of the finest setting.
+* neighbour.skin: no error (the list is exact at any skin), only cost: wall time of the impact.
+* deposit.youngs_modulus (softened fall): porosity and surface height of a small bed against
+  the bed deposited at the real modulus.
+* elevated g at equal pi_2 (g x k, U x sqrt(k)): crater radius in units of the projectile radius
+  against k = 1.
+* The paper-scale cost: the predicted wall time of the paper's impact (384,000 grains, 40 ms,
+  300 m/s, real quartz) at each dt setting, from the particle-step rate measured here.
+"""
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+SMALL_BED = """
+[box]
+size = [0.03, 0.03, 0.04]
+[particles]
+radius = 1.0e-3
+count = 1600
+material = "quartz"
+seed = 3
+[materials.quartz]
+density = 2650.0
+youngs_modulus = 1.0e9
+poisson_ratio = 0.17
+[materials.projectile]
+density = 2700.0
+youngs_modulus = 7.0e10
+poisson_ratio = 0.33
+[time]
+end = 0.25
+[output]
+interval = 0.05
+checkpoint_wall = 0
+[deposit]
+youngs_modulus = 1.0e8
+ramp_stages = 2
+ramp_stage_time = 0.004
+settle_speed = 0.02
+"""
+
+SMALL_IMPACT = """
+[impact]
+bed = "{bed}"
+[projectile]
+radius = 1.5e-3
+velocity = 15.0
+[time]
+end = 0.012
+[output]
+interval = 0.001
+energy_interval = 0.001
+checkpoint_wall = 0
+"""
+
+
+class _Quiet:
+    quiet = True
+
+    def print(self, *a, **k):
+        pass
+
+    def warn(self, *a):
+        pass
+
+    def table(self, *a, **k):
+        pass
+
+    def task(self, *a):
+        return None
+
+    def update(self, *a):
+        pass
+
+    def finish(self, *a):
+        pass
+
+
+def _deck_from_text(text, path: Path, sets=()):
+    from ..deck import load_deck_any
+    path.write_text(text)
+    return load_deck_any(path, list(sets))
+
+
+def binary_errors(safety: float) -> dict:
+    """Head-on Hertz collision of two 1 mm quartz grains at 1 m/s each, dt from time_step."""
+    from ..deck import validate
+    from ..physics.contact import effective_modulus, hertz_contact_time, hertz_peak_force
+    from ..scene import make_simulation
+    from ..solver import time_step
+    out = {}
+    for e in (1.0, 0.4):
+        deck = validate({"box": {"size": [0.02, 0.02, 0.02]},
+                         "particles": {"radius": 1e-3, "count": 2, "material": "q"},
+                         "materials": {"q": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
+                         "contact": {"restitution": e, "friction": 0.0}, "walls": {"enabled": False},
+                         "gravity": {"g": 0.0}, "time": {"safety": safety}}, "verify")
+        r, v = 1e-3, 1.0
+        gap = 0.01 * r  # both grains start apart: the first touch is found by interpolation
+        pos = np.array([[0.01 - r - gap, 0.01, 0.01], [0.01 + r + gap, 0.01, 0.01]])
+        sim = make_simulation(deck, pos, np.array([r, r]), vel=np.array([[v, 0, 0], [-v, 0, 0]]))
+        lim = time_step(deck, sim.tables, 0, r, 2 * v)
+        sim.set_dt(lim.dt)
+        m = 4 / 3 * math.pi * r ** 3 * 2650.0
+        E = effective_modulus(9.4e10, 0.17, 9.4e10, 0.17)
+        tc = hertz_contact_time(m / 2, r / 2, E, 2 * v)
+        fmax = hertz_peak_force(m / 2, r / 2, E, 2 * v)
+        t_in = t_out = None
+        fpk = 0.0
+        prev = -2 * gap
+        t0 = time.perf_counter()
+        for _ in range(int((3 * tc + gap / v) / lim.dt) + 10):
+            sim.advance(1)
+            s = sim.state
+            ov = 2 * r - float(np.linalg.norm(s.pos[1] - s.pos[0]))
+            fpk = max(fpk, abs(float(s.frc[0, 0])))
+            if prev <= 0 < ov and t_in is None:
+                t_in = sim.time - lim.dt * ov / (ov - prev)
+            if prev > 0 >= ov and t_in is not None:
+                t_out = sim.time - lim.dt * ov / (ov - prev)
+                break
+            prev = ov
+        out.setdefault("wall", 0.0)
+        out["wall"] += time.perf_counter() - t0
+        vel = sim.by_id("vel")
+        e_real = float((vel[1, 0] - vel[0, 0]) / (2 * v))
+        if e == 1.0:
+            out["contact_time_error"] = abs((t_out - t_in) / tc - 1) if t_out else float("nan")
+            out["peak_force_error"] = abs(fpk / fmax - 1)
+            out["steps_per_contact"] = tc / lim.dt
+        else:
+            out["restitution_error"] = abs(e_real / e - 1)
+    return out
+
+
+def _impact(bed: Path, work: Path, tag: str, sets=()):
+    from ..analysis.report import analyse_run
+    from ..stages.impact import run_impact
+    deck, text = _deck_from_text(SMALL_IMPACT.format(bed=bed), work / f"{tag}.toml", sets)
+    out = work / f"{tag}.h5"
+    t = time.perf_counter()
+    res = run_impact(deck, text, out, _Quiet(), force=True)
+    wall = time.perf_counter() - t
+    a = analyse_run(str(out))
+    import h5py
+    with h5py.File(out) as f:
+        steps = int(f.attrs["steps"])
+        n = int(f["grains/id"].shape[0])
+    return dict(wall=wall, radius=a["transient_radius"], depth=a["max_depth"], t_max=a["t_max_depth"],
+                ejecta=res["ejected"], energy_error=res["energy_error"], rate=n * steps / wall, steps=steps)
+
+
+def _rel(a, b):
+    if a is None or b is None or not np.isfinite(a) or not np.isfinite(b) or b == 0:
+        return float("nan")
+    return abs(a / b - 1)
+
+
+def run(outdir: Path, quick: bool = True, console=None) -> dict:
+    from ..stages.deposit import run_deposit
+    from ..bed import measure_bed
+    outdir = Path(outdir)
+    outdir.mkdir(parents=True, exist_ok=True)
+    say = console.print if console is not None else (lambda *a, **k: None)
+    work = Path(tempfile.mkdtemp(prefix="cratersim-verify-"))
+    report = {"knobs": {}}
+    safeties = [0.05, 0.1, 0.2, 0.4] if quick else [0.025, 0.05, 0.1, 0.2, 0.4, 0.8]
+    default_safety = 0.2
+
+    # 1. binary collisions vs Hertz theory
+    rows = []
+    binary_errors(0.8)  # compile before timing
+    for s in safeties + [0.8]:
+        b = binary_errors(s)
+        rows.append(dict(setting=s, **b))
+        say(f"verify: binary collision, safety {s}: {b}")
+    report["knobs"]["time.safety (binary collision)"] = dict(default=default_safety, rows=rows,
+                                                              errors=["contact_time_error", "peak_force_error",
+                                                                      "restitution_error"])
+    # 2. the bed: reference at the real modulus vs softened falls
+    bed_rows = []
+    beds = {}
+    for E in (None, 1e8, 1e7):
+        sets = [f"deposit.youngs_modulus={E if E else 1e9:g}"]  # 1e9: no softening
+        deck, text = _deck_from_text(SMALL_BED, work / "bed.toml", sets)
+        out = work / f"bed_{E or 'real'}.h5"
+        t = time.perf_counter()
+        r = run_deposit(deck, text, out, _Quiet(), force=True)
+        beds[E] = out
+        bed_rows.append(dict(setting=E if E else 1e9, wall=time.perf_counter() - t, porosity=r["porosity"],
+                             surface=r["surface_height"]))
+        say(f"verify: bed with E_fall = {E or 1e9:g}: porosity {r['porosity']:.4f}, {bed_rows[-1]['wall']:.1f} s")
+    ref = bed_rows[0]
+    for row in bed_rows:
+        row["porosity_error"] = _rel(row["porosity"], ref["porosity"])
+        row["surface_error"] = _rel(row["surface"], ref["surface"])
+    report["knobs"]["deposit.youngs_modulus (bed, real E = 1e9)"] = dict(default=1e8, rows=bed_rows,
+                                                                           errors=["porosity_error", "surface_error"])
+    bed = beds[1e8]
+    # 3. impact vs a fine reference
+    ref_s = safeties[0] / 4
+    refrun = _impact(bed, work, "ref", [f"time.safety={ref_s}"])
+    say(f"verify: reference impact at safety {ref_s}: {refrun['wall']:.1f} s")
+    imp_rows = []
+    for s in safeties:
+        r = _impact(bed, work, f"s{s}", [f"time.safety={s}"])
+        r.update(setting=s, radius_error=_rel(r["radius"], refrun["radius"]),
+                 depth_error=_rel(r["depth"], refrun["depth"]), t_max_error=_rel(r["t_max"], refrun["t_max"]),
+                 ejecta_error=_rel(r["ejecta"], refrun["ejecta"]))
+        imp_rows.append(r)
+        say(f"verify: impact at safety {s}: {r['wall']:.1f} s, radius error {r['radius_error']:.3g}")
+    report["knobs"]["time.safety (small impact)"] = dict(default=default_safety, reference=refrun, rows=imp_rows,
+                                                          errors=["radius_error", "depth_error", "t_max_error",
+                                                                  "ejecta_error"])
+    # 4. skin: cost only
+    skin_rows = []
+    for sk in (0.1, 0.3, 0.6, 1.0):
+        r = _impact(bed, work, f"skin{sk}", [f"neighbour.skin={sk}"])
+        r.update(setting=sk, radius_error=_rel(r["radius"], imp_rows[[x["setting"] for x in imp_rows].index(default_safety)]["radius"])
+                 if default_safety in [x["setting"] for x in imp_rows] else float("nan"))
+        skin_rows.append(r)
+    report["knobs"]["neighbour.skin (small impact)"] = dict(default=0.3, rows=skin_rows, errors=["radius_error"])
+    # 5. elevated g at equal pi_2
+    g_rows = []
+    for k in (1.0, 4.0):
+        r = _impact(bed, work, f"g{k}", [f"gravity.g={9.8 * k}", f"projectile.velocity={15.0 * math.sqrt(k)}"])
+        r.update(setting=k, radius_per_a=r["radius"] / 1.5e-3)
+        g_rows.append(r)
+    for r in g_rows:
+        r["radius_error"] = _rel(r["radius_per_a"], g_rows[0]["radius_per_a"])
+    report["knobs"]["elevated g at equal pi_2 (k x g, sqrt(k) x U)"] = dict(default=1.0, rows=g_rows,
+                                                                          errors=["radius_error"])
+    # 6. paper-scale cost from the measured rate
+    rate = float(np.median([r["rate"] for r in imp_rows]))
+    from ..physics.contact import hertz_contact_time, rayleigh_time, effective_modulus
+    r, rho, E, nu = 1e-3, 2650.0, 9.4e10, 0.17
+    m = 4 / 3 * math.pi * r ** 3 * rho
+    mp = 4 / 3 * math.pi * 3e-3 ** 3 * 2700.0
+    Eb = effective_modulus(E, nu, 7.0e10, 0.33)
+    tR = rayleigh_time(r, rho, E, nu)
+    tc = hertz_contact_time(m * mp / (m + mp), r * 3e-3 / (r + 3e-3), Eb, 300.0)
+    paper = []
+    for s in safeties + [0.8]:
+        dt = s * min(tR, tc / 5)
+        steps = 0.04 / dt
+        paper.append(dict(safety=s, dt=dt, particle_steps=steps * 384000, hours=steps * 384000 / rate / 3600))
+    report["paper_cost"] = dict(rate=rate, rows=paper,
+                                note="rate: median particle-steps/s of the small impacts measured here")
+    (outdir / "verify.json").write_text(json.dumps(report, indent=1, default=float))
+    try:
+        _plot(report, outdir / "work_precision.png")
+        report["figure"] = str(outdir / "work_precision.png")
+    except ImportError:
+        report["figure"] = None
+    return report
+
+
+def _plot(report, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib.figure import Figure
+    knobs = [k for k in report["knobs"] if any(np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0
+                                               for r in report["knobs"][k]["rows"] for e in report["knobs"][k]["errors"])]
+    fig = Figure(figsize=(5 * len(knobs), 4.2))
+    for i, name in enumerate(knobs):
+        ax = fig.add_subplot(1, len(knobs), i + 1)
+        kn = report["knobs"][name]
+        for e in kn["errors"]:
+            xs = [r["wall"] for r in kn["rows"] if np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0]
+            ys = [r[e] for r in kn["rows"] if np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0]
+            if xs:
+                ax.loglog(xs, ys, "o-", label=e.replace("_", " "))
+            for r in kn["rows"]:
+                if r["setting"] == kn["default"] and np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0:
+                    ax.loglog([r["wall"]], [r[e]], "k*", ms=12)
+        for r in kn["rows"]:
+            ys = [r[e] for e in kn["errors"] if np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0]
+            if ys:
+                ax.annotate(f"{r['setting']:g}", (r["wall"], max(ys)), fontsize=7)
+        ax.set_title(name, fontsize=9)
+        ax.set_xlabel("wall time (s)")
+        ax.set_ylabel("relative error")
+        ax.legend(fontsize=7)
+    fig.suptitle("cratersim work-precision (star: default)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def print_report(report, rc):
+    from rich.table import Table
+    for name, kn in report["knobs"].items():
+        tb = Table(title=name)
+        tb.add_column("setting")
+        tb.add_column("wall s")
+        for e in kn["errors"]:
+            tb.add_column(e)
+        for r in kn["rows"]:
+            star = " (default)" if r["setting"] == kn["default"] else ""
+            tb.add_row(f"{r['setting']:g}{star}", f"{r['wall']:.2f}",
+                       *[f"{r.get(e, float('nan')):.3g}" for e in kn["errors"]])
+        rc.print(tb)
+    pc = report["paper_cost"]
+    tb = Table(title=f"paper impact (384,000 grains, 40 ms, 300 m/s) at {pc['rate']:.3g} particle-steps/s")
+    for c in ("safety", "dt s", "particle-steps", "hours"):
+        tb.add_column(c)
+    for r in pc["rows"]:
+        tb.add_row(f"{r['safety']:g}", f"{r['dt']:.3g}", f"{r['particle_steps']:.3g}", f"{r['hours']:.1f}")
+    rc.print(tb)
