@@ -275,9 +275,11 @@ def _plot(report, path):
     from matplotlib.figure import Figure
     knobs = [k for k in report["knobs"] if any(np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0
                                                for r in report["knobs"][k]["rows"] for e in report["knobs"][k]["errors"])]
-    fig = Figure(figsize=(5 * len(knobs), 4.2))
+    ncol = min(3, len(knobs))
+    nrow = (len(knobs) + ncol - 1) // ncol
+    fig = Figure(figsize=(5 * ncol, 4.0 * nrow))
     for i, name in enumerate(knobs):
-        ax = fig.add_subplot(1, len(knobs), i + 1)
+        ax = fig.add_subplot(nrow, ncol, i + 1)
         kn = report["knobs"][name]
         for e in kn["errors"]:
             xs = [r["wall"] for r in kn["rows"] if np.isfinite(r.get(e, np.nan)) and r.get(e, 0) > 0]
