@@ -6,6 +6,12 @@ import math
 from .physics.contact import hertz_peak_overlap
 
 
+#: particle-steps/s measured by bench/bed_throughput.py (25k and 100k grain settled beds,
+#: 2 threads, 2-core development machine, 2026-12-13): the basis of the run-time prediction
+RATE_2_THREADS = 1.2e7
+RATE_2_THREADS_FRICTIONLESS = 3.0e7
+
+
 def bytes_per_grain(tangent: bool, nb: int = 0) -> float:
     from .state import State
     n = 2000
@@ -43,8 +49,12 @@ def derived(deck) -> list[tuple[str, str]]:
         tangent = deck.contact.friction > 0 or deck.walls.friction > 0
         steps = deck.time.end / lim.dt
     bpg = bytes_per_grain(tangent)
+    rate = RATE_2_THREADS if tangent else RATE_2_THREADS_FRICTIONLESS
     rows += [("steps to time.end", f"{steps:.4g}"),
              ("particle-steps", f"{steps * n:.3g}"),
+             ("predicted wall time", f"{steps * n / rate / 3600:.3g} h at {rate:.2g} particle-steps/s "
+                                     f"(2 threads, settled bed, bench/bed_throughput.py on the 2-core "
+                                     f"development machine; scale by your own rate)"),
              ("memory estimate", f"{bpg * n / 1e6:.1f} MB ({bpg:.0f} bytes per grain)"),
              ("friction and rotation", "on" if tangent else "off (mu = 0: no history, no rotation)"),
              ("gravity", f"{deck.gravity.g:g} m/s^2" if deck.gravity.g > 0 else "off")]

@@ -47,7 +47,7 @@ class State:
         self.nstart = np.zeros(n + 1, np.int64)
         self.trs = np.zeros(n + 1, np.int64)
         self.old_start = np.zeros(n + 1, np.int64)
-        self._alloc_pairs(pair_cap if pair_cap is not None else max(16, 8 * n))
+        self._alloc_pairs(pair_cap if pair_cap is not None else max(16, 5 * n))
         # bodies
         self.bpos = np.zeros((nb, 3), f)
         self.bvel = np.zeros((nb, 3), f)
