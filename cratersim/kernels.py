@@ -94,6 +94,16 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
                 hx *= sc
                 hy *= sc
                 hz *= sc
+        if vdot < 0.0 and hm2 > 0.0:
+            # loading: k_s grows with the overlap; keep the spring's force, not its
+            # displacement (h *= k_s(old) / k_s(new)), so the secant stiffness creates no
+            # energy (Mindlin-Deresiewicz / Thornton style).  The overlap a step ago is
+            # dn + v.n dt (v.n < 0 while closing).
+            dold = dn + vdot * dt
+            sc = math.sqrt(dold / dn) if dold > 0.0 else 0.0
+            hx *= sc
+            hy *= sc
+            hz *= sc
         hx += tx * dt
         hy += ty * dt
         hz += tz * dt
