@@ -34,8 +34,9 @@ def derived(deck) -> list[tuple[str, str]]:
         tangent = deck.contact.friction > 0 or deck.walls.friction > 0
         steps = deck.time.end / lf.dt
     else:
-        from .stages.impact import plan_impact
+        from .stages.impact import plan_impact, refuse_impact
         ip = plan_impact(deck)
+        refuse_impact(deck, ip)
         lim = ip["limits"]
         rows += [("stage", "impact"), ("bed", deck.impact.bed), ("grains", f"{ip['n']}"),
                  ("projectile", f"a = {deck.projectile.radius:g} m, m = {ip['m_p']:.4g} kg, U = "

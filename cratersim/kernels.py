@@ -596,7 +596,7 @@ def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
 
 
 @njit(parallel=True, **JIT)
-def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
+def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
                 estw, ktrw, alphw, muw, dt, tangent):
     n = pos.shape[0]
     mask = ip[5]
@@ -608,6 +608,15 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl
         hrow = whist[0]
         if tangent:
             hrow = whist[i]
+        # the wall force less its elastic normal part, and its torque: their work is booked
+        # after the kick, with the full-step velocity (stable for strong wall dashpots)
+        fdw[i, 0] = 0.0
+        fdw[i, 1] = 0.0
+        fdw[i, 2] = 0.0
+        if tangent:
+            tdw[i, 0] = 0.0
+            tdw[i, 1] = 0.0
+            tdw[i, 2] = 0.0
         for w in range(6):
             if (mask >> w) & 1 == 0:
                 continue
@@ -664,11 +673,20 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl
             frc[i, 0] += fx
             frc[i, 1] += fy
             frc[i, 2] += fz
+            fel = 4.0 / 3.0 * estw[m] * math.sqrt(ri * dn) * dn
+            fdw[i, 0] += fx + fel * nx
+            fdw[i, 1] += fy + fel * ny
+            fdw[i, 2] += fz + fel * nz
             if tangent:
-                trq[i, 0] += ci * (ny * gz - nz * gy)
-                trq[i, 1] += ci * (nz * gx - nx * gz)
-                trq[i, 2] += ci * (nx * gy - ny * gx)
-            acc[i, 2] += dsn + dst
+                tx_ = ci * (ny * gz - nz * gy)
+                ty_ = ci * (nz * gx - nx * gz)
+                tz_ = ci * (nx * gy - ny * gx)
+                trq[i, 0] += tx_
+                trq[i, 1] += ty_
+                trq[i, 2] += tz_
+                tdw[i, 0] += tx_
+                tdw[i, 1] += ty_
+                tdw[i, 2] += tz_
 
 
 @njit(parallel=True, **JIT)
@@ -784,7 +802,7 @@ def kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, d
 
 
 @njit(parallel=True, **JIT)
-def kick(vel, omg, frc, trq, invm, invI, dt, tangent):
+def kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, fdw, tdw, acc):
     n = vel.shape[0]
     h = 0.5 * dt
     for i in prange(n):
@@ -797,6 +815,12 @@ def kick(vel, omg, frc, trq, invm, invI, dt, tangent):
             omg[i, 0] += b * trq[i, 0]
             omg[i, 1] += b * trq[i, 1]
             omg[i, 2] += b * trq[i, 2]
+        if walls:
+            # work of the wall's non-elastic force over the step: F_n . v_n dt (v_n full step)
+            p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
+            if tangent:
+                p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
+            acc[i, 2] -= p * dt
 
 
 @njit(parallel=True, **JIT)
@@ -822,7 +846,7 @@ def _max_of(a):
 
 
 @njit(**JIT)
-def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl,
+def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, acc, ovl,
                    nstart, nj, hist, pf, pt, trs, trk,
                    bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
@@ -835,7 +859,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, 
                 est, ktr, alph, mu, dt, tangent)
     gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
     if ip[5] != 0:
-        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl, fp_, ip,
+        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
                     estw, ktrw, alphw, muw, dt, tangent)
     nb = bpos.shape[0]
     if nb > 0:
@@ -875,7 +899,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, 
 
 @njit(**JIT)
 def advance(nsteps, resume,
-            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, ovl, disp2, dv, dw,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, fdw, tdw, acc, ovl, disp2, dv, dw,
             nstart, nj, hist, pf, pt, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
@@ -910,7 +934,7 @@ def advance(nsteps, resume,
             for d in range(3):
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
@@ -959,12 +983,12 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
-        kick(vel, omg, frc, trq, invm, invI, dt, tangent)
+        kick(vel, omg, frc, trq, invm, invI, dt, tangent, ip[5] != 0, fdw, tdw, acc)
         for b in range(nb):
             h = 0.5 * dt * binvm[b]
             for d in range(3):

@@ -31,6 +31,8 @@ class State:
         self.xref = np.zeros((n, 3), f)
         self.acc = np.zeros((n, 3), f)  # dissipated energy: normal, tangential, wall
         self.whist = np.zeros((n if tangent else 1, 6, 3), f)
+        self.fdw = np.zeros((n, 3), f)  # wall force less its elastic normal part (energy bookkeeping)
+        self.tdw = np.zeros((n if tangent else 1, 3), f)
         self.ovl = np.zeros(n, f)
         self.disp2 = np.full(n, np.inf)
         self.dv = np.zeros((n, 3), f)  # the last half kick: v_full ~ v_half + dv (dashpots, energy)

@@ -58,6 +58,86 @@ def plan_impact(deck):
                 grain_radius=rg)
 
 
+def refuse_impact(deck, ip):
+    """An impact deck that validates but cannot run on its bed, or would run wrong (DeckError,
+    exit 2; man/cratersim.1, STABILITY).  What needs the bed's grains in place is checked by
+    _refuse_start once the scene is built."""
+    from ..deck import _floor2, bed_deck_data, refuse_static_load, refuse_stiff_dashpots
+    pr = deck.projectile
+    L = deck.box.size
+    bed_box = bed_deck_data(Path(deck.impact.bed)).get("box", {}).get("size")
+    if bed_box is not None and not all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(L, bed_box)):
+        raise DeckError(
+            f"box.size = {list(L)} m differs from the box the bed was deposited in, {list(bed_box)} m: its "
+            f"grains would start outside the walls or lose the walls that hold them. Remove box.size from the "
+            f"impact deck (it inherits the bed's box).")
+    if not deck.walls.enabled and deck.gravity.g > 0:
+        raise DeckError(
+            f"walls.enabled = false with gravity.g = {deck.gravity.g:g} m/s^2: the bed would fall through the "
+            f"missing floor (bed and projectile falling together, the pre-impact surface level of the "
+            f"ejecta and crater records moving away). Keep the walls, or set gravity.g = 0 in the impact deck.")
+    rg = ip["grain_radius"]
+    if deck.walls.enabled:
+        th = math.radians(pr.angle)
+        gap = pr.gap * rg
+        cx, cy = 0.5 * L[0], 0.5 * L[1]
+        x0 = cx - math.sin(th) * (pr.radius + gap)  # the start, beside the axis for an oblique impact
+        if min(x0 - pr.radius, cy - pr.radius) < 0.0:
+            a_max = min(cy, (cx - math.sin(th) * gap) / (1.0 + math.sin(th)))
+            raise DeckError(
+                f"projectile.radius = {pr.radius:g} m at projectile.angle = {pr.angle:g} deg does not fit the box "
+                f"{list(L)} m: it would start across a side wall, and the walls act on grains only, so it would "
+                f"cut through them. Use projectile.radius <= {_floor2(a_max):.2g} m (a crater needs several "
+                f"projectile radii of bed around it), a smaller projectile.angle, or a bed in a wider box.")
+    g = deck.particles.material
+    refuse_stiff_dashpots(deck, [g] + ([pr.material] if pr.material != g else []))
+    refuse_static_load(deck, [(ip["tables"], ip["n"], rg, ip["limits"].dt, "the impact")])
+    if deck.time.dt != "auto":
+        _, _, rad = _bed_info(deck.impact.bed)
+        rmin = float(rad.min())
+        step = pr.velocity * float(deck.time.dt)
+        lm = ip["limits"]
+        auto = lm.safety * min(lm.rayleigh, lm.hertz / 5.0)
+        lim = deck.guard.max_overlap
+        if step > lim * rmin:
+            raise DeckError(
+                f"time.dt = {deck.time.dt:g} s (set by hand): the projectile moves U dt = {step:.3g} m per step, "
+                f"{step / rmin:.3g} of the smallest grain radius, more than guard.max_overlap = {lim:g} of it: a "
+                f"contact could begin and end between two steps, or the projectile pass through grains (even "
+                f"the whole bed) without touching them, unseen by the overlap guard. Set time.dt <= "
+                f"{_floor2(lim * rmin / pr.velocity):.2g} s (the automatic step would be {auto:.3g} s), "
+                f"or time.dt = \"auto\".")
+
+
+def _refuse_start(deck, sim):
+    """The built scene: the projectile must start clear of the bed, the bed within the guard."""
+    sim.prime()  # lists and the initial forces (the first step would do it): per-grain overlaps
+    s = sim.state
+    L = deck.box.size
+    k1 = int(s.bstart[1]) if s.nb else 0
+    if k1 > 0 and float(np.max(s.bovl[:k1])) > 0.0:
+        k = int(np.argmax(s.bovl[:k1]))
+        raise DeckError(
+            f"the projectile would start inside the bed: at its start ({s.bpos[0, 0]:.4g}, {s.bpos[0, 1]:.4g}, "
+            f"{s.bpos[0, 2]:.4g}) m it overlaps grain id {int(s.pid[s.bcand[k]])} by {float(s.bovl[k]):.3g} of "
+            f"its radius (the start is placed projectile.gap above the highest grain within a projectile radius "
+            f"of the impact axis; an oblique start lies beside the axis). Raise projectile.gap or lower "
+            f"projectile.angle.")
+    if deck.box.lid and s.nb and float(s.bpos[0, 2] + s.brad[0]) > L[2]:
+        raise DeckError(
+            f"the projectile would start above the lid (its top at z = {float(s.bpos[0, 2] + s.brad[0]):.4g} m, "
+            f"the lid at box.size[2] = {L[2]:g} m), which acts on grains only: set box.lid = false in the "
+            f"impact deck, or use a smaller projectile.radius.")
+    if s.n:
+        i = int(np.argmax(s.ovl))
+        if float(s.ovl[i]) > deck.guard.max_overlap:
+            raise DeckError(
+                f"the bed starts with an overlap of {float(s.ovl[i]):.3g} of a radius (grain id {int(s.pid[i])}), "
+                f"above guard.max_overlap = {deck.guard.max_overlap:g}: the guard would stop the impact at its "
+                f"first step. Raise guard.max_overlap above {float(s.ovl[i]):.3g} (the impact deck inherits the "
+                f"bed's value unless it sets its own), or make the bed again with stiffer grains.")
+
+
 def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     ip = plan_impact(deck)
     if ip["overlap_ratio"] > deck.impact.max_overlap:
@@ -67,6 +147,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
             f"{deck.impact.max_overlap:g}: the grains are too soft for this speed (E = "
             f"{deck.materials[deck.particles.material].youngs_modulus:.3g} Pa). Use a stiffer material "
             f"(real quartz 9.4e10 Pa), a lower projectile.velocity, or raise impact.max_overlap knowingly.")
+    refuse_impact(deck, ip)
     with open_cratersim(deck.impact.bed, kinds=("bed",)) as f:
         bed_sim = load_state(f["state"], deck)
     bs = bed_sim.state
@@ -98,6 +179,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
         s.whist[:] = bs.whist
     s.xref[:] = bs.xref
     sim.set_dt(ip["limits"].dt)
+    _refuse_start(deck, sim)
     n = s.n
     names = material_names(deck)
     out = Output(out_path, "impact", deck_text, n, sim.by_id("rad"), sim.by_id("mat"), names, force=force)
