@@ -12,6 +12,8 @@ Knobs and measures:
   the bed deposited at the real modulus.
 * elevated g at equal pi_2 (g x k, U x sqrt(k)): crater radius in units of the projectile radius
   against k = 1.
+* box size (and grain count, at the same bed depth) of a scaled scene: crater radius and depth
+  against the largest box (bed deposited and impact run for each).
 * The paper-scale cost: the predicted wall time of the paper's impact (384,000 grains, 40 ms,
   300 m/s, real quartz) at each dt setting, from the particle-step rate measured here.
 """
@@ -244,7 +246,26 @@ def run(outdir: Path, quick: bool = True, console=None) -> dict:
         r["radius_error"] = _rel(r["radius_per_a"], g_rows[0]["radius_per_a"])
     report["knobs"]["elevated g at equal pi_2 (k x g, sqrt(k) x U)"] = dict(default=1.0, rows=g_rows,
                                                                           errors=["radius_error"])
-    # 6. paper-scale cost from the measured rate
+    # 6. box size (and grain count) of a scaled scene at the same bed depth
+    box_rows = []
+    for Lb in ((0.038, 0.03, 0.022) if quick else (0.046, 0.038, 0.03, 0.022)):
+        cnt = int(round(1600 * (Lb / 0.03) ** 2))
+        deck, text = _deck_from_text(SMALL_BED, work / "bedL.toml",
+                                     [f"box.size=[{Lb}, {Lb}, 0.04]", f"particles.count={cnt}"])
+        outb = work / f"bed_L{Lb}.h5"
+        t = time.perf_counter()
+        run_deposit(deck, text, outb, _Quiet(), force=True)
+        wd = time.perf_counter() - t
+        r = _impact(outb, work, f"L{Lb}")
+        r.update(setting=Lb, grains=cnt, wall=r["wall"] + wd)
+        box_rows.append(r)
+        say(f"verify: box {Lb} m ({cnt} grains): radius {r['radius']:.4g} m, {r['wall']:.1f} s")
+    for r in box_rows:
+        r["radius_error"] = _rel(r["radius"], box_rows[0]["radius"])
+        r["depth_error"] = _rel(r["depth"], box_rows[0]["depth"])
+    report["knobs"]["box size of a scaled scene (m, same depth)"] = dict(default=0.03, rows=box_rows,
+                                                                       errors=["radius_error", "depth_error"])
+    # 7. paper-scale cost from the measured rate
     rate = float(np.median([r["rate"] for r in imp_rows]))
     from ..physics.contact import hertz_contact_time, rayleigh_time, effective_modulus
     r, rho, E, nu = 1e-3, 2650.0, 9.4e10, 0.17
