@@ -217,6 +217,13 @@ class Simulation:
             self.prime()
         return self._advance(nsteps, 0)
 
+    def dt_advice(self) -> str:
+        """What to change about the time step, for the deck as it sets dt."""
+        if self.deck.time.dt == "auto":
+            return (f"lower time.safety (now {self.deck.time.safety:g}; dt = {self.dt:.3g} s), "
+                    f"e.g. to {self.deck.time.safety / 4:g}")
+        return f"lower time.dt (set by hand to {self.dt:.3g} s), e.g. to {self.dt / 4:.3g} s, or use time.dt = \"auto\""
+
     def _raise_instability(self, st):
         s = self.state
         i = int(self.info[0])
@@ -225,15 +232,14 @@ class Simulation:
             pid = int(s.pid[i]) if 0 <= i < s.n else -1
             raise StabilityError(
                 f"stability guard at t = {t:.6g} s (step {self.step}): overlap {self.info[1]:.3g} of a radius "
-                f"at grain id {pid} exceeds guard.max_overlap = {self.fp[10]:g}. "
-                f"The time step dt = {self.dt:.3g} s is too large for these contacts (or the grains were "
-                f"placed overlapping): lower time.safety (now {self.deck.time.safety:g}) or set time.dt "
-                f"below {self.dt / 4:.3g} s.")
+                f"at grain id {pid} exceeds guard.max_overlap = {self.fp[10]:g}. Either the time step does not "
+                f"resolve the contacts ({self.dt_advice()}), or the overlap is physical: the grains are too soft "
+                f"for the loads (a heavy or fast projectile pressing grains into the bed): raise the Young's "
+                f"modulus, lower projectile.velocity, or raise guard.max_overlap knowingly.")
         which = f"grain id {int(s.pid[i])}" if 0 <= i < s.n else "a large body"
         raise StabilityError(
             f"stability guard at t = {t:.6g} s (step {self.step}): non-finite position or velocity of {which}. "
-            f"The integration blew up: lower time.safety (now {self.deck.time.safety:g}) or time.dt "
-            f"(now {self.dt:.3g} s), e.g. to {self.dt / 4:.3g} s.")
+            f"The integration blew up: {self.dt_advice()}.")
 
     # -- diagnostics -----------------------------------------------------------------
     def energies(self) -> dict:

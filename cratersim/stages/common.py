@@ -102,8 +102,8 @@ class Runner:
             raise StabilityError(
                 f"stability guard at t = {sim.time:.6g} s (step {sim.step}): total energy grew by {grow:.3g} J "
                 f"with no source ({grow / scale:.2%} of the mechanical energy in play, limit guard.energy_growth = "
-                f"{sim.deck.guard.energy_growth:g}). The time step dt = {sim.dt:.3g} s does not resolve the contacts: "
-                f"lower time.safety (now {sim.deck.time.safety:g}) or set time.dt to {sim.dt / 4:.3g} s or less.")
+                f"{sim.deck.guard.energy_growth:g}). The time step does not resolve the contacts: "
+                f"{sim.dt_advice()}.")
 
     def reset_energy_reference(self):
         self.p["energy_ref"] = None
