@@ -10,24 +10,10 @@ import h5py
 import numpy as np
 import pytest
 
-from _decks import TINY_BED
+from cratersim.verify.workprecision import SMALL_BED as BED, SMALL_IMPACT
 
 EXE = [sys.executable, "-m", "cratersim.cli"]
-BED = TINY_BED.replace("size = [0.012, 0.012, 0.03]", "size = [0.03, 0.03, 0.04]").replace(
-    "count = 200", "count = 1600").replace("end = 0.08", "end = 0.25")
-IMPACT = """
-[impact]
-bed = "bed.h5"
-[projectile]
-radius = 1.5e-3
-velocity = 15.0
-[time]
-end = 0.012
-[output]
-interval = 0.002
-energy_interval = 0.0005
-checkpoint_wall = 0
-"""
+IMPACT = SMALL_IMPACT.format(bed="bed.h5")  # the scene cratersim verify measures
 
 
 def run(*args, cwd):
