@@ -18,21 +18,40 @@ SET_HELP = "override a deck key, e.g. --set contact.friction=0.3 (repeatable)"
 
 
 def _setup(threads: Optional[int], quiet: bool):
+    from .parallel.comm import rank, set_default_threads
     if threads is not None:
         if threads < 1:
             _fail(f"--threads {threads}: must be >= 1", 2)
         os.environ["NUMBA_NUM_THREADS"] = str(threads)
+    else:
+        set_default_threads()
     from .console import Console
-    return Console(quiet=quiet)
+    return Console(quiet=quiet, rank=rank())
 
 
 def _fail(msg: str, code: int):
+    """Print the message and exit with code; under mpiexec, abort the whole job (MPI_Abort)."""
     from .console import Console
+    from .parallel.comm import launched_size, rank
+    if launched_size() > 1:
+        import time
+        r = rank()
+        if r != 0:
+            time.sleep(1.0)  # when rank 0 fails too, its abort ends the job first: one message
+            msg = f"[rank {r}] {msg}"
+        Console().error(msg)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        from .parallel.comm import world
+        try:
+            world().abort(code)
+        except Exception:
+            os._exit(code)
     Console().error(msg)
     raise typer.Exit(code)
 
 
-def _guard(fn):
+def run_guarded(fn):
     """Run fn, turning user errors into a message and an exit status, never a traceback."""
     from .errors import CratersimError
     try:
@@ -48,6 +67,9 @@ def _guard(fn):
             raise
         _fail(f"internal error: {type(exc).__name__}: {exc} (this is a cratersim bug; "
               f"CRATERSIM_DEBUG=1 shows the traceback)", 1)
+
+
+_guard = run_guarded
 
 
 def _load(deck_path: Path, sets: List[str]):

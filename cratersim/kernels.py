@@ -17,7 +17,7 @@ Conventions
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
 
 Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
-6 unused, 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
+6 external rebuild control (MPI: rebuild only when ip[8] is set), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
 after LIST_FULL / CAND_FULL.
 Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
 7..9 box lengths, 10 max overlap fraction, 11 max displacement since build (updated).
@@ -326,7 +326,7 @@ def _transpose(nstart, nj, n, trs, trk):
 
 
 @njit(**JIT)
-def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, dv, dw,
+def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, acc, dv, dw,
             nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -334,6 +334,8 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
     """Sort by cell, rebuild the pair list and body candidate lists, carry all history.
 
     Returns OK, LIST_FULL or CAND_FULL (then nothing but the counts was touched).
+    own[i] = 0 marks a ghost (a copy of another MPI rank's grain): ghosts are never body
+    candidates, so that each grain-body contact is counted on the rank that owns the grain.
     """
     n = pos.shape[0]
     tangent = ip[3] != 0
@@ -356,7 +358,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
                 dy = pos[i, 1] - bpos[b, 1]
                 dz = pos[i, 2] - bpos[b, 2]
                 rc = brad[b] + rad[i] + skin
-                if dx * dx + dy * dy + dz * dz < rc * rc:
+                if own[i] != 0 and dx * dx + dy * dy + dz * dz < rc * rc:
                     ncand += 1
         if ncand > bcand.shape[0]:
             ip[9] = ncand
@@ -401,6 +403,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
     _permute_sca(invI, order, tmp)
     _permute_int(mat, order, itmp)
     _permute_int(pid, order, itmp)
+    _permute_int(own, order, itmp)
     # cellid follows the particles; cell_start is already in sorted terms
     for a in range(n):
         itmp[a] = cellid[order[a]]
@@ -424,7 +427,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
                 dy = pos[i, 1] - bpos[b, 1]
                 dz = pos[i, 2] - bpos[b, 2]
                 rc = brad[b] + rad[i] + skin
-                if dx * dx + dy * dy + dz * dz < rc * rc:
+                if own[i] != 0 and dx * dx + dy * dy + dz * dz < rc * rc:
                     bcand[w] = i
                     w += 1
         bstart[nb] = w
@@ -456,9 +459,11 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whis
 # forces
 
 @njit(parallel=True, **JIT)
-def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent):
-    """Row pass: force of each pair on its row owner i; the pair's share for j is kept in pf/pt."""
+def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
+                est, ktr, alph, mu, dt, tangent, g):
+    """Row pass: sets the force on each row owner i to its weight plus its pairs' forces (this
+    is where forces are zeroed: one parallel region less per step); the pair's share for j is
+    kept in pf/pt for the gather."""
     n = pos.shape[0]
     for i in prange(n):
         fxi = 0.0
@@ -542,6 +547,12 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, his
             pf[k, 0] = fx
             pf[k, 1] = fy
             pf[k, 2] = fz
+            w = own[i] + own[j]
+            if w != 2:
+                # MPI: a pair across a cut is computed on both ranks (half each); a pair of
+                # two ghosts is someone else's
+                dsn *= 0.5 * w
+                dst *= 0.5 * w
             dis_n += dsn
             dis_t += dst
             if tangent:
@@ -554,13 +565,13 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, his
                 txi += ci * cx
                 tyi += ci * cy
                 tzi += ci * cz
-        frc[i, 0] += fxi
-        frc[i, 1] += fyi
-        frc[i, 2] += fzi
+        frc[i, 0] = fxi
+        frc[i, 1] = fyi
+        frc[i, 2] = fzi - mi * g
         if tangent:
-            trq[i, 0] += txi
-            trq[i, 1] += tyi
-            trq[i, 2] += tzi
+            trq[i, 0] = txi
+            trq[i, 1] = tyi
+            trq[i, 2] = tzi
         acc[i, 0] += dis_n
         acc[i, 1] += dis_t
         ovl[i] = dn_max
@@ -824,19 +835,6 @@ def kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, fdw, tdw, acc):
 
 
 @njit(parallel=True, **JIT)
-def zero_forces(frc, trq, mass, g, tangent):
-    n = frc.shape[0]
-    for i in prange(n):
-        frc[i, 0] = 0.0
-        frc[i, 1] = 0.0
-        frc[i, 2] = -mass[i] * g
-        if tangent:
-            trq[i, 0] = 0.0
-            trq[i, 1] = 0.0
-            trq[i, 2] = 0.0
-
-
-@njit(parallel=True, **JIT)
 def _max_of(a):
     # max is order independent: safe as a parallel reduction
     m = 0.0
@@ -846,7 +844,7 @@ def _max_of(a):
 
 
 @njit(**JIT)
-def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, acc, ovl,
+def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, fdw, tdw, acc, ovl,
                    nstart, nj, hist, pf, pt, trs, trk,
                    bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
@@ -854,9 +852,8 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, 
     dt = fp_[0]
     tangent = ip[3] != 0
     g = fp_[1] if ip[4] != 0 else 0.0
-    zero_forces(frc, trq, mass, g, tangent)
-    pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent)
+    pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
+                est, ktr, alph, mu, dt, tangent, g)
     gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
     if ip[5] != 0:
         wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
@@ -899,7 +896,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, 
 
 @njit(**JIT)
 def advance(nsteps, resume,
-            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, fdw, tdw, acc, ovl, disp2, dv, dw,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, fdw, tdw, acc, ovl, disp2, dv, dw,
             nstart, nj, hist, pf, pt, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
@@ -920,7 +917,7 @@ def advance(nsteps, resume,
     if resume == 2:
         # priming: lists and the forces of the initial state, with dt = 0 so that no
         # history or dissipation is integrated
-        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, dv, dw,
+        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, acc, dv, dw,
                      nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
                      cellid, cell_start, order, counts, tmp, itmp,
                      bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -934,7 +931,7 @@ def advance(nsteps, resume,
             for d in range(3):
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, fdw, tdw, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
@@ -962,15 +959,18 @@ def advance(nsteps, resume,
                     info[1] = np.nan
                     break
             return done, BAD_VALUE
-        need = ip[8] != 0 or mdisp > half_skin2
+        # ip[6] != 0: the caller (the MPI engine) decides when lists are rebuilt
+        need = ip[8] != 0 or (ip[6] == 0 and mdisp > half_skin2)
         for b in range(nb):
+            if ip[6] != 0:
+                break
             dd = 0.0
             for d in range(3):
                 dd += (bpos[b, d] - bxref[b, d]) ** 2
             if dd > half_skin2:
                 need = True
         if need:
-            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, xref, whist, acc, dv, dw,
+            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, acc, dv, dw,
                          nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -983,7 +983,7 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, fdw, tdw, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,

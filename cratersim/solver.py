@@ -174,7 +174,7 @@ class Simulation:
     # -- stepping --------------------------------------------------------------------
     def _args(self, s: State):
         t = self.tables
-        return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.xref,
+        return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
                 s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
                 s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
                 s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
@@ -215,7 +215,31 @@ class Simulation:
     def advance(self, nsteps: int) -> int:
         if not self.primed:
             self.prime()
+        from .parallel.comm import world
+        comm = world()
+        if comm.size > 1:
+            if self._engine is None:
+                from .parallel.engine import Engine
+                self._engine = Engine(self, comm)
+            return self._engine.advance(nsteps)
         return self._advance(nsteps, 0)
+
+    # Under MPI the state below is the driver copy: after every advance() it holds all grains,
+    # gathered from the ranks (parallel/engine.py); a change made to it by hand must be
+    # followed by invalidate(), so that the ranks take their grains from it again.
+    _engine = None
+
+    @property
+    def state(self) -> State:
+        return self._state
+
+    @state.setter
+    def state(self, st: State):
+        self._state = st
+        self._engine = None
+
+    def invalidate(self):
+        self._engine = None
 
     def dt_advice(self) -> str:
         """What to change about the time step, for the deck as it sets dt."""

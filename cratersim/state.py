@@ -28,6 +28,7 @@ class State:
         self.invI = np.zeros(n, f)
         self.mat = np.zeros(n, np.int64)
         self.pid = np.arange(n, dtype=np.int64)
+        self.own = np.ones(n, np.int64)  # 0: a ghost copy of another MPI rank's grain
         self.xref = np.zeros((n, 3), f)
         self.acc = np.zeros((n, 3), f)  # dissipated energy: normal, tangential, wall
         self.whist = np.zeros((n if tangent else 1, 6, 3), f)

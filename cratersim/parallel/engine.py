@@ -1,0 +1,461 @@
+"""The distributed time loop: each rank advances the grains of its brick plus ghost copies of
+its neighbours' grains within the interaction range, with the same compiled kernels as a
+serial run.
+
+Per step (Python, a few small MPI calls; the physics stays in the kernels):
+  1. `kernels.advance(1)` on owned grains and ghosts alike (velocity Verlet, forces, walls,
+     the projectile's contacts with owned grains only);
+  2. the projectile's force is the sum over ranks (allgather, summed in rank order, so every
+     rank integrates the body identically) and its half kick is corrected to that sum;
+  3. forward halo exchange: every ghost takes its owner's position, velocity, spin, force,
+     torque and last half kick, so the next step moves it exactly as the owner moves it;
+  4. one allreduce of (status, largest displacement since the lists were built, plus two
+     steps of travel): past half the skin, every rank rebuilds at once: owned grains that
+     left the brick migrate to their new owner with all their arrays and the histories of
+     their contacts (keyed by particle ids), ghosts are chosen anew, lists are rebuilt.
+
+Pair histories are integrated redundantly for pairs that straddle a cut (both ranks hold
+both grains with bitwise equal inputs); a rank's history is authoritative for the pairs that
+touch one of its own grains, and only those travel.
+
+After every `advance` call the owned grains of all ranks are gathered into the driver's
+state, replicated on every rank and ordered by particle id (then re-listed), so that stage
+code, energies, outputs and checkpoints see one serial-looking state and take identical
+decisions on every rank; only rank 0 writes files.  The particle count is checked at every
+gather.  Cost: O(N) per rank per gather (an output interval), not per step.
+"""
+from __future__ import annotations
+
+import time as _time
+from math import sqrt as math_sqrt
+
+import numpy as np
+from numba import njit
+
+from .. import kernels as K
+from ..errors import StabilityError
+from ..state import State
+from .decomp import Decomposition
+
+_SHIFT = np.int64(1) << np.int64(31)
+
+
+# ---- pid-keyed contact histories -----------------------------------------------------------
+
+def pair_table(st: State, authoritative_only: bool):
+    """(key, value) of the live pair histories: key = lo * 2^31 + hi over particle ids, value
+    oriented from lo to hi.  authoritative_only: pairs that touch an owned grain."""
+    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    if not st.tangent:
+        return empty
+    n = st.n
+    npair = int(st.nstart[n])
+    if npair == 0:
+        return empty
+    rows = np.repeat(np.arange(n), np.diff(st.nstart[: n + 1]))
+    cols = st.nj[:npair]
+    h = st.hist[:npair]
+    keep = np.any(h != 0.0, axis=1)
+    if authoritative_only:
+        keep &= (st.own[rows] != 0) | (st.own[cols] != 0)
+    pa, pb = st.pid[rows[keep]], st.pid[cols[keep]]
+    sgn = np.where(pa < pb, 1.0, -1.0)
+    key = np.minimum(pa, pb) * _SHIFT + np.maximum(pa, pb)
+    return key, h[keep] * sgn[:, None]
+
+
+def body_table(st: State):
+    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    if not st.tangent or st.nb == 0:
+        return empty
+    keys, vals = [], []
+    for b in range(st.nb):
+        k0, k1 = int(st.bstart[b]), int(st.bstart[b + 1])
+        h = st.bhist[k0:k1]
+        keep = np.any(h != 0.0, axis=1)
+        keys.append(b * _SHIFT + st.pid[st.bcand[k0:k1][keep]])
+        vals.append(h[keep])
+    return np.concatenate(keys), np.concatenate(vals)
+
+
+def _dedupe(key, val):
+    if key.shape[0] == 0:
+        return key, val
+    u, first = np.unique(key, return_index=True)
+    return u, val[first]
+
+
+def select(table, pids):
+    """Entries of a pair table that involve one of pids."""
+    key, val = table
+    if key.shape[0] == 0:
+        return table
+    m = np.isin(key // _SHIFT, pids) | np.isin(key % _SHIFT, pids)
+    return key[m], val[m]
+
+
+def select_body(table, pids):
+    key, val = table
+    if key.shape[0] == 0:
+        return table
+    m = np.isin(key % _SHIFT, pids)
+    return key[m], val[m]
+
+
+def _concat(tables):
+    tables = [t for t in tables if t is not None and t[0].shape[0]]
+    if not tables:
+        return np.zeros(0, np.int64), np.zeros((0, 3))
+    return _dedupe(np.concatenate([t[0] for t in tables]), np.concatenate([t[1] for t in tables]))
+
+
+def fill_histories(st: State, table, btable):
+    """Set every listed pair's (and body candidate's) history from the pid-keyed tables."""
+    if not st.tangent:
+        return
+    n = st.n
+    npair = int(st.nstart[n])
+    st.hist[:npair] = 0.0
+    key, val = table
+    if npair and key.shape[0]:
+        rows = np.repeat(np.arange(n), np.diff(st.nstart[: n + 1]))
+        pa, pb = st.pid[rows], st.pid[st.nj[:npair]]
+        q = np.minimum(pa, pb) * _SHIFT + np.maximum(pa, pb)
+        idx = np.minimum(np.searchsorted(key, q), key.shape[0] - 1)
+        ok = key[idx] == q
+        sgn = np.where(pa < pb, 1.0, -1.0)
+        st.hist[:npair][ok] = val[idx[ok]] * sgn[ok, None]
+    if st.nb:
+        ncand = int(st.bstart[st.nb])
+        st.bhist[:ncand] = 0.0
+        key, val = btable
+        if ncand and key.shape[0]:
+            b_of = np.repeat(np.arange(st.nb), np.diff(st.bstart[: st.nb + 1]))
+            q = b_of * _SHIFT + st.pid[st.bcand[:ncand]]
+            idx = np.minimum(np.searchsorted(key, q), key.shape[0] - 1)
+            ok = key[idx] == q
+            st.bhist[:ncand][ok] = val[idx[ok]]
+
+
+def relist(st: State, fp, ip, table, btable):
+    """Sort, build the pair and body lists from scratch, then restore all history by ids."""
+    st.nstart[:] = 0
+    st.bstart[:] = 0
+    while True:
+        s = K.rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
+                      st.pid, st.own, st.xref, st.whist, st.acc, st.dv, st.dw,
+                      st.nstart, st.nj, st.hist, st.trs, st.trk, st.old_start, st.old_j, st.old_hist,
+                      st.cellid, st.cell_start, st.order, st.counts, st.tmp, st.itmp,
+                      st.bpos, st.brad, st.bstart, st.bcand, st.bhist, st.bold_start, st.bold_cand,
+                      st.bold_hist, st.mark, fp, ip)
+        if s == K.OK:
+            break
+        if s == K.LIST_FULL:
+            st.grow_pairs(int(ip[9]))
+        else:
+            st.grow_cands(int(ip[9]))
+        st.nstart[:] = 0
+        st.bstart[:] = 0
+    fill_histories(st, table, btable)
+    st.bxref[...] = st.bpos
+    st.disp2[:] = 0.0
+
+
+@njit(cache=True)
+def _travel(disp2, vel, dt):
+    """Largest distance a grain may be from its list position by the end of the next step."""
+    m = 0.0
+    for i in range(disp2.shape[0]):
+        v = math_sqrt(vel[i, 0] * vel[i, 0] + vel[i, 1] * vel[i, 1] + vel[i, 2] * vel[i, 2])
+        d = math_sqrt(disp2[i]) + 2.0 * v * dt
+        if d > m:
+            m = d
+    return m
+
+
+# ---- the engine ----------------------------------------------------------------------------
+
+class Engine:
+    """One rank's part of a Simulation; the Simulation's own state is the gathered driver copy."""
+
+    def __init__(self, sim, comm):
+        self.sim = sim
+        self.c = comm
+        g = sim._state
+        self.N = g.n
+        self.nb = g.nb
+        self.tangent = g.tangent
+        self.dec = Decomposition(sim.deck.box.size, comm.size)
+        self.rank = comm.rank
+        self.fp = sim.fp.copy()
+        self.ip = sim.ip.copy()
+        self.ip[6] = 1  # lists are rebuilt when this engine says so
+        self.ip[8] = 0
+        self.ncell = int(g.cell_start.shape[0] - 1)
+        self.comm_time = 0.0
+        self.steps = 0
+        self.rebuilds = 0
+        self.migrated = 0
+        r_all = g.rad
+        self.rmax = float(r_all.max()) if g.n else 0.0
+        self.moving = None
+        self.scatter()
+
+    # -- halo geometry ------------------------------------------------------------------
+    @property
+    def halo(self) -> float:
+        return 2.0 * self.rmax + float(self.fp[2])
+
+    def _moving_names(self, st):
+        names = ["pos", "vel", "omg", "frc", "trq", "rad", "mass", "invm", "invI", "mat", "pid", "xref",
+                 "acc", "dv"]
+        if self.tangent:
+            names += ["dw", "whist"]
+        return names
+
+    def _sync_params(self):
+        sim = self.sim
+        self.fp[0] = sim.fp[0]
+        self.fp[1] = sim.fp[1]
+        self.fp[10] = sim.fp[10]
+        self.ip[3:6] = sim.ip[3:6]
+
+    # -- building the local state ----------------------------------------------------------
+    def scatter(self):
+        """Take this rank's grains and ghosts from the (replicated) driver state."""
+        g = self.sim._state
+        names = self._moving_names(g)
+        owner = self.dec.owner(g.pos)
+        mine = np.flatnonzero(owner == self.rank)
+        mine = mine[np.argsort(g.pid[mine], kind="stable")]
+        parts = [{k: getattr(g, k)[mine] for k in names}]
+        recv_pids, send_pids = {}, {}
+        for r in self.dec.neighbours(self.rank, self.halo):
+            gi = np.flatnonzero((owner == r) & self.dec.near(g.pos, self.rank, self.halo))
+            gi = gi[np.argsort(g.pid[gi], kind="stable")]
+            if gi.shape[0]:
+                parts.append({k: getattr(g, k)[gi] for k in names})
+                recv_pids[r] = g.pid[gi]
+            si = np.flatnonzero((owner == self.rank) & self.dec.near(g.pos, r, self.halo))
+            if si.shape[0]:
+                send_pids[r] = np.sort(g.pid[si])
+        nown = mine.shape[0]
+        pids = np.concatenate([p["pid"] for p in parts])
+        table = _dedupe(*select(pair_table(g, False), pids))
+        btable = _dedupe(*select_body(body_table(g), pids))
+        bodies = {k: getattr(g, k).copy() for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass",
+                                                     "binvm", "binvI", "bmat", "bxref", "bdv", "bdw", "bid")}
+        bodies["bacc"] = g.bacc.copy() if self.rank == 0 else np.zeros_like(g.bacc)
+        pair_cap = max(16, int(g.pair_cap * (len(pids) / max(1, g.n))) + 64)
+        self._install(parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, g.cand_cap)
+
+    def _install(self, parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, cand_cap):
+        n = int(sum(p["pid"].shape[0] for p in parts))
+        st = State(n, self.nb, self.tangent, self.ncell, pair_cap=pair_cap, cand_cap=cand_cap if self.nb else 1)
+        for k in parts[0]:
+            arr = getattr(st, k)
+            if n:
+                arr[...] = np.concatenate([p[k] for p in parts])
+        st.own[:] = 0
+        st.own[:nown] = 1
+        for k, v in bodies.items():
+            getattr(st, k)[...] = v
+        relist(st, self.fp, self.ip, table, btable)
+        self.st = st
+        self.nown = nown
+        sorter = np.argsort(st.pid, kind="stable")
+        spid = st.pid[sorter]
+
+        def loc(p):
+            return sorter[np.searchsorted(spid, p)]
+        self.recv_idx = {r: loc(p) for r, p in recv_pids.items()}
+        self.send_idx = {r: loc(p) for r, p in send_pids.items()}
+        self._fields = ["pos", "vel", "frc", "dv"] + (["omg", "trq", "dw"] if self.tangent else [])
+        self.ghost_base = {r: st.acc[idx, :2].copy() for r, idx in self.recv_idx.items()}
+        self.rebuilds += 1
+
+    def _reverse_acc(self):
+        """Dissipation booked on ghost rows (half of each pair across a cut) goes to its owner."""
+        s = self.st
+        sends = {r: np.ascontiguousarray(s.acc[idx, :2] - self.ghost_base[r]) for r, idx in self.recv_idx.items()}
+        shapes = {r: (idx.shape[0], 2) for r, idx in self.send_idx.items()}
+        got = self.c.exchange(sends, shapes)
+        for r, buf in got.items():
+            s.acc[self.send_idx[r], :2] += buf
+        self.ghost_base = {r: s.acc[idx, :2].copy() for r, idx in self.recv_idx.items()}
+
+    # -- per step --------------------------------------------------------------------------
+    def _args(self):
+        s = self.st
+        t = self.sim.tables
+        return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
+                s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
+                s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
+                s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
+                s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref,
+                s.bdv, s.bdw, s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start,
+                s.bold_cand, s.bold_hist, s.mark,
+                t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, self.fp, self.ip, self.sim.info)
+
+    def _forward(self):
+        s = self.st
+        fields = [getattr(s, k) for k in self._fields]
+        sends = {r: np.ascontiguousarray(np.hstack([a[idx] for a in fields])) for r, idx in self.send_idx.items()}
+        shapes = {r: (idx.shape[0], 3 * len(fields)) for r, idx in self.recv_idx.items()}
+        got = self.c.exchange(sends, shapes)
+        for r, buf in got.items():
+            idx = self.recv_idx[r]
+            for q, a in enumerate(fields):
+                a[idx] = buf[:, 3 * q: 3 * q + 3]
+
+    def _body_reduce(self):
+        s = self.st
+        g = float(self.fp[1]) if self.ip[4] != 0 else 0.0
+        part = np.concatenate([s.bfrc + np.outer(s.bmass, [0.0, 0.0, g]), s.btrq], axis=1)
+        allp = self.c.allgather(part)
+        tot = np.zeros_like(part)
+        for p in allp:  # rank order: the same sum on every rank
+            tot += p
+        f = tot[:, :3] - np.outer(s.bmass, [0.0, 0.0, g])
+        h = 0.5 * float(self.fp[0])
+        s.bvel += h * s.binvm[:, None] * (f - s.bfrc)
+        s.bfrc[...] = f
+        if self.tangent:
+            s.bomg += h * s.binvI[:, None] * (tot[:, 3:] - s.btrq)
+            s.btrq[...] = tot[:, 3:]
+
+    def advance(self, nsteps: int) -> int:
+        self._sync_params()
+        args = self._args()
+        half_skin = 0.5 * float(self.fp[2])
+        dt = float(self.fp[0])
+        for _ in range(nsteps):
+            done, status = K.advance(1, 0, *args)
+            t0 = _time.perf_counter()
+            if self.nb:
+                self._body_reduce()
+            self._forward()
+            s = self.st
+            d = _travel(s.disp2[: s.n], s.vel, dt) if s.n else 0.0
+            for b in range(self.nb):
+                d = max(d, float(np.linalg.norm(s.bpos[b] - s.bxref[b]) + 2.0 * np.linalg.norm(s.bvel[b]) * dt))
+            flags = self.c.allreduce_max([float(status), d])
+            self.comm_time += _time.perf_counter() - t0
+            self.steps += 1
+            self.sim.step += 1
+            if flags[0] != 0:
+                self._fail(int(status))
+            if flags[1] > half_skin:
+                t0 = _time.perf_counter()
+                self.migrate()
+                self.comm_time += _time.perf_counter() - t0
+                args = self._args()
+        self.gather()
+        return nsteps
+
+    def _fail(self, status):
+        """Every rank learns which rank's guard fired and raises the same error."""
+        s = self.st
+        i = int(self.sim.info[0])
+        pid = int(s.pid[i]) if status != 0 and 0 <= i < s.n else -1
+        reports = self.c.allgather((status, pid, float(self.sim.info[1])))
+        for r, (st_, pid_, val) in enumerate(reports):
+            if st_ != 0:
+                sim = self.sim
+                self.sim._engine = None
+                if st_ == K.OVERLAP:
+                    raise StabilityError(
+                        f"stability guard at t = {sim.time:.6g} s (step {sim.step}, rank {r}): overlap {val:.3g} of a "
+                        f"radius at grain id {pid_} exceeds guard.max_overlap = {sim.fp[10]:g}. Either the time step "
+                        f"does not resolve the contacts ({sim.dt_advice()}), or the overlap is physical: the grains are "
+                        f"too soft for the loads: raise the Young's modulus, lower projectile.velocity, or raise "
+                        f"guard.max_overlap knowingly.")
+                which = f"grain id {pid_}" if pid_ >= 0 else "a large body"
+                raise StabilityError(
+                    f"stability guard at t = {sim.time:.6g} s (step {sim.step}, rank {r}): non-finite position or "
+                    f"velocity of {which}. The integration blew up: {sim.dt_advice()}.")
+
+    # -- migration ------------------------------------------------------------------------
+    def migrate(self):
+        self._reverse_acc()
+        s = self.st
+        names = self._moving_names(s)
+        own_idx = np.flatnonzero(s.own[: s.n] != 0)
+        dest = self.dec.owner(s.pos[own_idx])
+        T = pair_table(s, True)
+        B = body_table(s)
+        sends = []
+        for r in range(self.c.size):
+            sel = own_idx[dest == r] if r != self.rank else own_idx[:0]
+            if sel.shape[0] == 0:
+                sends.append(None)
+                continue
+            pids = s.pid[sel]
+            sends.append(dict(arrays={k: getattr(s, k)[sel] for k in names}, T=select(T, pids),
+                              B=select_body(B, pids)))
+        got = self.c.alltoall(sends)
+        keep = own_idx[dest == self.rank]
+        owned = [{k: getattr(s, k)[keep] for k in names}] + [m["arrays"] for m in got if m is not None]
+        arrived = sum(m["arrays"]["pid"].shape[0] for m in got if m is not None)
+        self.migrated += arrived
+        own = {k: np.concatenate([p[k] for p in owned]) for k in names}
+        o = np.argsort(own["pid"], kind="stable")
+        own = {k: v[o] for k, v in own.items()}
+        T = _concat([T] + [m["T"] for m in got if m is not None])
+        B = _concat([B] + [m["B"] for m in got if m is not None])
+        # ghosts for the neighbours, from the new owned set (ascending ids on both sides)
+        nbrs = self.dec.neighbours(self.rank, self.halo)
+        gsend = [None] * self.c.size
+        send_pids = {}
+        for r in nbrs:
+            m = self.dec.near(own["pos"], r, self.halo)
+            if np.any(m):
+                send_pids[r] = own["pid"][m]
+                gsend[r] = {k: v[m] for k, v in own.items()}
+        ggot = self.c.alltoall(gsend)
+        parts = [own]
+        recv_pids = {}
+        for r in range(self.c.size):
+            if ggot[r] is not None:
+                parts.append(ggot[r])
+                recv_pids[r] = ggot[r]["pid"]
+        bodies = {k: getattr(s, k).copy() for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass",
+                                                     "binvm", "binvI", "bmat", "bdv", "bdw", "bid", "bacc")}
+        bodies["bxref"] = s.bpos.copy()
+        self._install(parts, own["pid"].shape[0], bodies, T, B, recv_pids, send_pids,
+                      s.pair_cap, s.cand_cap)
+
+    # -- gather to the driver state ---------------------------------------------------------
+    def gather(self):
+        self._reverse_acc()
+        s = self.st
+        names = self._moving_names(s)
+        own_idx = np.flatnonzero(s.own[: s.n] != 0)
+        mine = dict(arrays={k: getattr(s, k)[own_idx] for k in names}, T=pair_table(s, True), B=body_table(s),
+                    bacc=s.bacc.copy())
+        t0 = _time.perf_counter()
+        allm = self.c.allgather(mine)
+        self.comm_time += _time.perf_counter() - t0
+        g = self.sim._state
+        cat = {k: np.concatenate([m["arrays"][k] for m in allm]) for k in names}
+        count = cat["pid"].shape[0]
+        uniq = np.unique(cat["pid"]).shape[0]
+        if count != self.N or uniq != self.N:
+            raise StabilityError(
+                f"MPI particle count check at t = {self.sim.time:.6g} s (step {self.sim.step}): the ranks hold "
+                f"{count} grains ({uniq} distinct ids), the run has {self.N}. A grain was lost or duplicated in "
+                f"migration: this is a cratersim bug; rerun on one rank and report it.")
+        o = np.argsort(cat["pid"], kind="stable")
+        for k in names:
+            getattr(g, k)[...] = cat[k][o]
+        g.own[:] = 1
+        for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "bdv", "bdw"):
+            getattr(g, k)[...] = getattr(s, k)
+        g.bacc[...] = sum(m["bacc"] for m in allm)
+        T = _concat([m["T"] for m in allm])
+        B = _concat([m["B"] for m in allm])
+        relist(g, self.sim.fp, self.sim.ip, T, B)
+
+    def report(self) -> dict:
+        return dict(steps=self.steps, comm_time=self.comm_time, rebuilds=self.rebuilds, migrated=self.migrated,
+                    owned=int(self.nown), ghosts=int(self.st.n - self.nown))

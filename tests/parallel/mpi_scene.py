@@ -1,0 +1,82 @@
+"""A short scene run on however many ranks the launcher gives (1 without mpiexec).
+
+    python tests/parallel/mpi_scene.py SCENE NSTEPS OUT.npz
+    mpiexec -n 2 python tests/parallel/mpi_scene.py SCENE NSTEPS OUT.npz
+
+SCENE: pile (grains fall into a pile: many lasting contacts), gas (no gravity, fast grains
+bouncing between the walls: many migrations), body (a projectile falls into the pile),
+fail (rank 1 raises: the job must abort, not hang).  Rank 0 saves arrays by particle id.
+"""
+import sys
+
+from cratersim.parallel.comm import set_default_threads
+
+set_default_threads()
+
+import numpy as np  # noqa: E402
+
+from cratersim.deck import validate  # noqa: E402
+from cratersim.parallel.comm import world
+from cratersim.scene import grain_radii, make_simulation, place_grains
+from cratersim.solver import build_tables, time_step
+
+DECK = dict(
+    box=dict(size=[0.024, 0.016, 0.04]),
+    particles=dict(radius=1.0e-3, count=900, material="sand", seed=5, radius_spread=0.1),
+    materials=dict(sand=dict(density=2650.0, youngs_modulus=1.0e7, poisson_ratio=0.2),
+                   projectile=dict(density=2700.0, youngs_modulus=1.0e8, poisson_ratio=0.3)),
+    contact=dict(restitution=0.5, friction=0.5),
+    walls=dict(restitution=0.5, friction=0.5),
+    time=dict(end=1.0),
+    output=dict(interval=0.01),
+    deposit=dict(fall_gap=0.05),
+)
+
+
+def main(scene, nsteps, out):
+    comm = world()
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DECK.items()}
+    if scene == "gas":
+        data["gravity"] = dict(g=0.0)
+        data["particles"] = dict(data["particles"], count=400)
+    deck = validate(data)
+    n = deck.particles.count
+    radii = grain_radii(deck, n)
+    pos = place_grains(deck, n, radii)
+    rng = np.random.default_rng(1)  # by position index, identical on every rank
+    vel = rng.normal(0.0, 0.3, (n, 3)) + [0.0, 0.0, -0.5]
+    if scene == "gas":
+        vel = rng.normal(0.0, 1.0, (n, 3)) * [3.0, 3.0, 0.3]
+    bodies = None
+    if scene == "body":
+        bodies = [dict(pos=[0.012, 0.008, 0.045], vel=[0.5, 0.0, -3.0], radius=3e-3, material=1)]
+    tables = build_tables(deck, ["sand", "projectile"])
+    sim = make_simulation(deck, pos, radii, vel=vel, tables=tables, bodies=bodies,
+                          grid_top=0.06)
+    lim = time_step(deck, tables, 0, float(radii.min()), 5.0)
+    sim.set_dt(lim.dt)
+    e0 = sim.energies()
+    done = 0
+    chunk = max(1, nsteps // 4)
+    while done < nsteps:
+        k = min(chunk, nsteps - done)
+        sim.advance(k)
+        done += k
+        if scene == "fail" and comm.rank == 1:
+            raise RuntimeError("rank 1 fails on purpose")
+    e1 = sim.energies()
+    eng = sim._engine
+    if comm.rank == 0:
+        s = sim.state
+        extra = {}
+        if s.nb:
+            extra = dict(bpos=s.bpos.copy(), bvel=s.bvel.copy(), bfrc=s.bfrc.copy())
+        np.savez(out, pos=sim.by_id("pos"), vel=sim.by_id("vel"), omg=sim.by_id("omg"),
+                 cpg=sim.contacts_per_grain(), pid=np.sort(s.pid), e0=e0["total"], e1=e1["total"],
+                 contacts=e1["contacts"], migrated=eng.migrated if eng else 0,
+                 rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, **extra)
+
+
+if __name__ == "__main__":
+    from cratersim.cli import run_guarded
+    run_guarded(lambda: main(sys.argv[1], int(sys.argv[2]), sys.argv[3]))
