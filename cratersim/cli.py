@@ -26,6 +26,13 @@ def _setup(threads: Optional[int], quiet: bool):
     else:
         set_default_threads()
     from .console import Console
+    from .errors import CratersimError
+    from .parallel.comm import launched_size, world
+    if launched_size() > 1:
+        try:
+            world()  # MPI starts on every rank at once, so that a failing rank can abort the others
+        except CratersimError as exc:
+            _fail(str(exc), exc.exit_code)
     return Console(quiet=quiet, rank=rank())
 
 
@@ -35,18 +42,21 @@ def _fail(msg: str, code: int):
     from .parallel.comm import launched_size, rank
     if launched_size() > 1:
         import time
+        from .parallel.comm import world
+        try:
+            comm = world()
+        except Exception:  # no mpi4py: nothing to abort
+            comm = None
         r = rank()
-        if r != 0:
-            time.sleep(1.0)  # when rank 0 fails too, its abort ends the job first: one message
+        if r != 0 and comm is not None and comm.mpi:
+            time.sleep(2.0)  # when rank 0 fails too, its abort ends the job first: one message
             msg = f"[rank {r}] {msg}"
         Console().error(msg)
         sys.stdout.flush()
         sys.stderr.flush()
-        from .parallel.comm import world
-        try:
-            world().abort(code)
-        except Exception:
-            os._exit(code)
+        if comm is not None and comm.mpi:
+            comm.abort(code)
+        os._exit(code)
     Console().error(msg)
     raise typer.Exit(code)
 

@@ -9,6 +9,7 @@ import time
 class Console:
     def __init__(self, quiet: bool = False, rank: int = 0, interval: float = 10.0):
         self.quiet = quiet or rank != 0
+        self.rank = rank
         from rich.console import Console as RC
         self.rc = RC(stderr=False, highlight=False)
         self.err = RC(stderr=True, highlight=False)
@@ -23,6 +24,8 @@ class Console:
             self.rc.print(*a, **kw)
 
     def warn(self, msg: str):
+        if self.rank != 0:
+            return  # under MPI every rank runs the same stage code: rank 0 speaks for them
         self.err.print(f"[yellow]warning:[/yellow] {msg}", soft_wrap=True)
 
     def error(self, msg: str):

@@ -62,10 +62,21 @@ class Output:
 
     def __init__(self, path, kind, deck_text, n, radius, material, material_names, force=False, resume=None):
         self.path = Path(path)
+        from ..parallel.comm import is_writer
+        writer = is_writer()
+        if not writer:
+            # MPI ranks other than 0 keep the same file in memory and discard it: the stage
+            # code runs unchanged on every rank, only rank 0 touches the disk
+            resume = None
+            radius = np.zeros(n) if radius is None else radius
+            material = np.zeros(n, np.int64) if material is None else material
+            material_names = material_names or []
         if resume is None:
-            check_new_output(self.path, force)
+            if writer:
+                check_new_output(self.path, force)
             tmp = self.path.with_name(self.path.name + ".part")
-            f = h5py.File(tmp, "w")
+            f = h5py.File(tmp, "w") if writer else h5py.File(f"rank-memory-{id(self)}.h5", "w", driver="core",
+                                                               backing_store=False)
             _root_attrs(f, kind, deck_text)
             g = f.create_group("grains")
             g["id"] = np.arange(n, dtype=np.int64)
@@ -82,9 +93,12 @@ class Output:
             e.create_dataset("time", (0,), maxshape=(None,), dtype="f8")
             for c in ENERGY_COLUMNS:
                 e.create_dataset(c, (0,), maxshape=(None,), dtype="f8")
-            f.close()
-            os.replace(tmp, self.path)
-            self.f = h5py.File(self.path, "a")
+            if writer:
+                f.close()
+                os.replace(tmp, self.path)
+                self.f = h5py.File(self.path, "a")
+            else:
+                self.f = f
         else:
             self.f = open_cratersim(self.path, mode="a")
             # drop whatever was appended after the checkpoint
@@ -242,6 +256,9 @@ def _load_state(g, deck):
 
 def write_checkpoint(path, sim, progress: dict, deck_text: str, stage: str, extra: dict | None = None):
     """Atomically: write <path>.tmp, then rename over <path>.  extra: stage arrays (/extra)."""
+    from ..parallel.comm import is_writer
+    if not is_writer():
+        return  # under MPI rank 0 writes; the state is the same (replicated) on every rank
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     with h5py.File(tmp, "w") as f:

@@ -87,7 +87,12 @@ class MPIComm:
             reqs.append(self.c.Irecv(buf, source=r, tag=7))
         for r, buf in sends.items():
             reqs.append(self.c.Isend(buf, dest=r, tag=7))
-        self.MPI.Request.Waitall(reqs)
+        try:
+            self.MPI.Request.Waitall(reqs)
+        except self.MPI.Exception as exc:
+            raise RuntimeError(f"rank {self.rank}: halo exchange failed ({exc.Get_error_string()}): "
+                               f"sent {[(r, b.shape) for r, b in sends.items()]}, expected "
+                               f"{list(recv_sizes.items())}") from None
         return out
 
     def barrier(self):

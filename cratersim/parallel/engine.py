@@ -325,6 +325,9 @@ class Engine:
             s.btrq[...] = tot[:, 3:]
 
     def advance(self, nsteps: int) -> int:
+        # callers size their calls by wall time, which differs between ranks: take the largest
+        # (each caller's request is bounded by the same simulated-time targets)
+        nsteps = int(self.c.allreduce_max([float(nsteps)])[0])
         self._sync_params()
         args = self._args()
         half_skin = 0.5 * float(self.fp[2])

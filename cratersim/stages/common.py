@@ -50,6 +50,10 @@ class Runner:
         self._t_wall0 = _time.monotonic()
         self.chunk = 16
         self.ps_rate = 0.0
+        # seconds of work per advance() call; under MPI each call ends with a gather of all
+        # grains to every rank, so calls are made longer there
+        from ..parallel.comm import launched_size
+        self.chunk_wall = 0.25 if launched_size() == 1 else 1.0
 
     # -- signals ---------------------------------------------------------------------
     def __enter__(self):
@@ -153,7 +157,7 @@ class Runner:
                 if w > 0:
                     rate = nsteps / w
                     self.ps_rate = rate * sim.state.n
-                    self.chunk = int(min(max(1, rate * 0.25), 10 * self.chunk + 1))
+                    self.chunk = int(min(max(1, rate * self.chunk_wall), 10 * self.chunk + 1))
                 for name, interval, h in self.hooks:
                     if sim.time >= p["next_" + name] - 0.5 * sim.dt:
                         h(self)

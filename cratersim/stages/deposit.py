@@ -23,6 +23,7 @@ from ..errors import DeckError
 from ..io.files import Output, load_state, read_checkpoint, save_state
 from ..scene import grain_radii, make_simulation, material_names, place_grains
 from ..solver import build_tables, time_step
+from ..parallel.comm import is_writer
 from .common import Runner
 
 
@@ -176,7 +177,7 @@ def _finish(sim, out, p, deck, console, ckpt):
     wall = _time.time() - p.get("wall_start", _time.time())
     out.attrs(None, complete=True, wall_time=wall, steps=sim.step, final_time=sim.time)
     out.close()
-    if ckpt.exists():
+    if ckpt.exists() and is_writer():
         ckpt.unlink()  # the bed file holds the final state; the checkpoint has served
     rows = [("grains", sim.state.n), ("simulated time", f"{sim.time:.4g} s"), ("steps", sim.step),
             ("settled", p["settled"]), ("surface height", f"{m['surface_height']:.4g} m"),

@@ -26,6 +26,7 @@ from ..io.files import Output, load_state, open_cratersim, save_state
 from ..physics.contact import hertz_peak_overlap
 from ..scene import make_simulation, material_names
 from ..solver import build_tables, time_step
+from ..parallel.comm import is_writer
 from .common import Runner
 
 
@@ -296,7 +297,7 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
     nej = int(np.sum(~np.isnan(ej["launch_time"])))
     out.close()
     _write_xdmf(out_path)
-    if ckpt.exists():
+    if ckpt.exists() and is_writer():
         ckpt.unlink()
     console.table(f"impact written to {out_path}", [
         ("grains", s.n), ("simulated time", f"{sim.time:.4g} s"), ("steps", sim.step),
@@ -309,4 +310,6 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
 
 def _write_xdmf(out_path):
     from ..io.xdmf import write_xdmf
-    write_xdmf(out_path)
+    from ..parallel.comm import is_writer
+    if is_writer():
+        write_xdmf(out_path)

@@ -39,6 +39,8 @@ def main(scene, nsteps, out):
     if scene == "gas":
         data["gravity"] = dict(g=0.0)
         data["particles"] = dict(data["particles"], count=400)
+        data["contact"] = dict(restitution=0.95, friction=0.5)
+        data["walls"] = dict(restitution=0.95, friction=0.5)
     deck = validate(data)
     n = deck.particles.count
     radii = grain_radii(deck, n)
@@ -46,14 +48,14 @@ def main(scene, nsteps, out):
     rng = np.random.default_rng(1)  # by position index, identical on every rank
     vel = rng.normal(0.0, 0.3, (n, 3)) + [0.0, 0.0, -0.5]
     if scene == "gas":
-        vel = rng.normal(0.0, 1.0, (n, 3)) * [3.0, 3.0, 0.3]
+        vel = rng.normal(0.0, 1.0, (n, 3)) * [1.5, 1.5, 0.2]
     bodies = None
     if scene == "body":
         bodies = [dict(pos=[0.012, 0.008, 0.045], vel=[0.5, 0.0, -3.0], radius=3e-3, material=1)]
     tables = build_tables(deck, ["sand", "projectile"])
     sim = make_simulation(deck, pos, radii, vel=vel, tables=tables, bodies=bodies,
                           grid_top=0.06)
-    lim = time_step(deck, tables, 0, float(radii.min()), 5.0)
+    lim = time_step(deck, tables, 0, float(radii.min()), 6.0)
     sim.set_dt(lim.dt)
     e0 = sim.energies()
     done = 0
@@ -66,6 +68,7 @@ def main(scene, nsteps, out):
             raise RuntimeError("rank 1 fails on purpose")
     e1 = sim.energies()
     eng = sim._engine
+    migrated = sum(comm.allgather(eng.migrated if eng else 0))
     if comm.rank == 0:
         s = sim.state
         extra = {}
@@ -73,10 +76,15 @@ def main(scene, nsteps, out):
             extra = dict(bpos=s.bpos.copy(), bvel=s.bvel.copy(), bfrc=s.bfrc.copy())
         np.savez(out, pos=sim.by_id("pos"), vel=sim.by_id("vel"), omg=sim.by_id("omg"),
                  cpg=sim.contacts_per_grain(), pid=np.sort(s.pid), e0=e0["total"], e1=e1["total"],
-                 contacts=e1["contacts"], migrated=eng.migrated if eng else 0,
+                 contacts=e1["contacts"], migrated=migrated,
                  rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, **extra)
 
 
 if __name__ == "__main__":
+    import typer
+
     from cratersim.cli import run_guarded
-    run_guarded(lambda: main(sys.argv[1], int(sys.argv[2]), sys.argv[3]))
+    try:
+        run_guarded(lambda: main(sys.argv[1], int(sys.argv[2]), sys.argv[3]))
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)

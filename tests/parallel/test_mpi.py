@@ -1,0 +1,162 @@
+"""The same physics on 1 and 2 MPI ranks (run under mpiexec -n 2 from here).
+
+Serial and parallel runs agree by particle id (positions to round-off over a horizon short
+enough for chaos not to matter, contact counts equal); no grain is lost or duplicated over
+many migrations; checkpoints restart on another rank count; a failing rank aborts the job.
+"""
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+HERE = Path(__file__).parent
+SCENE = HERE / "mpi_scene.py"
+BIN = Path(sys.executable).parent
+MPIEXEC = shutil.which("mpiexec", path=str(BIN)) or shutil.which("mpiexec")
+
+pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install -e '.[mpi]')")
+
+
+def _env():
+    env = dict(os.environ)
+    for k in list(env):
+        if k.startswith(("PMI_", "OMPI_", "PMIX_")):
+            del env[k]
+    return env
+
+
+def run(args, ranks, cwd, timeout=600):
+    cmd = ([MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [str(a) for a in args]
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout, env=_env())
+
+
+def scene(name, steps, ranks, tmp):
+    out = tmp / f"{name}_{ranks}.npz"
+    r = run([sys.executable, SCENE, name, steps, out], ranks, tmp)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return np.load(out)
+
+
+@pytest.mark.parametrize("name,steps", [("pile", 2000), ("body", 3000)])
+def test_one_and_two_ranks_agree_by_id(name, steps, tmp_path):
+    a = scene(name, steps, 1, tmp_path)
+    b = scene(name, steps, 2, tmp_path)
+    assert int(b["ranks"]) == 2 and int(a["ranks"]) == 1
+    assert np.array_equal(a["pid"], np.arange(a["pid"].shape[0]))
+    assert np.array_equal(b["pid"], a["pid"])
+    assert int(b["migrated"]) > 0  # grains did change owner
+    r = 1e-3
+    assert np.abs(a["pos"] - b["pos"]).max() < 1e-9 * r / 1e-3
+    assert np.abs(a["vel"] - b["vel"]).max() < 1e-6
+    assert np.array_equal(a["cpg"], b["cpg"])
+    assert int(a["contacts"]) == int(b["contacts"]) > 100
+    assert float(b["e1"]) == pytest.approx(float(a["e1"]), rel=1e-9)
+    if name == "body":
+        assert np.allclose(a["bpos"], b["bpos"], rtol=0, atol=1e-10)
+        assert np.allclose(a["bvel"], b["bvel"], rtol=0, atol=1e-7)
+        assert np.abs(a["bfrc"]).max() > 0  # the projectile is in contact across the cut
+
+
+def test_no_grain_lost_or_duplicated_over_many_migrations(tmp_path):
+    a = scene("gas", 8000, 1, tmp_path)
+    b = scene("gas", 8000, 2, tmp_path)
+    assert int(b["migrated"]) > 100
+    assert np.array_equal(b["pid"], np.arange(400))
+    assert np.all(np.isfinite(b["pos"]))
+    # fast grains in a dilute gas: chaos grows faster, but 8000 steps are still round-off
+    assert np.abs(a["pos"] - b["pos"]).max() < 1e-6
+
+
+def test_failing_rank_aborts_the_job(tmp_path):
+    r = run([sys.executable, SCENE, "fail", 400, tmp_path / "x.npz"], 2, tmp_path, timeout=180)
+    assert r.returncode != 0
+    assert "rank 1 fails on purpose" in r.stderr
+    assert "[rank 1]" in r.stderr
+
+
+DECK = """
+[box]
+size = [0.016, 0.012, 0.03]
+[particles]
+radius = 1.0e-3
+count = 300
+material = "quartz"
+seed = 3
+[materials.quartz]
+density = 2650.0
+youngs_modulus = 1.0e8
+poisson_ratio = 0.17
+[contact]
+friction = 0.5
+[time]
+end = 0.012
+[output]
+interval = 0.003
+checkpoint_wall = 0
+[deposit]
+ramp_stages = 1
+"""
+
+CLI = [sys.executable, "-m", "cratersim.cli"]
+
+
+def _by_id(path, name):
+    with h5py.File(path) as f:
+        g = f["state"]
+        a = g[name][...]
+        out = np.empty_like(a)
+        out[g["pid"][...]] = a
+        return out
+
+
+def test_deposit_under_mpiexec_matches_serial(tmp_path):
+    (tmp_path / "bed.toml").write_text(DECK)
+    r1 = run(CLI + ["deposit", "bed.toml", "-o", "one.h5"], 1, tmp_path)
+    assert r1.returncode == 0, r1.stderr
+    r2 = run(CLI + ["deposit", "bed.toml", "-o", "two.h5"], 2, tmp_path)
+    assert r2.returncode == 0, r2.stderr
+    # rank 0 alone speaks: the summary table once
+    assert r2.stdout.count("deposit:") == 1, r2.stdout
+    assert not list(tmp_path.glob("*.part")) and not list(tmp_path.glob("*.ckpt"))
+    p1, p2 = _by_id(tmp_path / "one.h5", "pos"), _by_id(tmp_path / "two.h5", "pos")
+    assert np.abs(p1 - p2).max() < 1e-9
+    with h5py.File(tmp_path / "one.h5") as a, h5py.File(tmp_path / "two.h5") as b:
+        assert a["snapshots/pos"].shape == b["snapshots/pos"].shape
+        assert np.allclose(a["energy/total"][...], b["energy/total"][...], rtol=1e-9, atol=0)
+
+
+@pytest.mark.parametrize("first,second", [(2, 1), (1, 2)])
+def test_restart_on_another_rank_count(first, second, tmp_path):
+    (tmp_path / "bed.toml").write_text(DECK)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "ref.h5", "-q"], 1, tmp_path)
+    assert r.returncode == 0, r.stderr
+    r = run(CLI + ["deposit", "bed.toml", "-o", "run.h5", "-q", "--until", "0.006"], first, tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "run.h5.ckpt").exists()
+    r = run(CLI + ["restart", "run.h5.ckpt", "-q"], second, tmp_path)
+    assert r.returncode == 0, r.stderr
+    pa, pb = _by_id(tmp_path / "ref.h5", "pos"), _by_id(tmp_path / "run.h5", "pos")
+    assert np.abs(pa - pb).max() < 1e-9
+    with h5py.File(tmp_path / "ref.h5") as a, h5py.File(tmp_path / "run.h5") as b:
+        assert a["snapshots/time"].shape == b["snapshots/time"].shape
+        assert np.allclose(a["energy/total"][...], b["energy/total"][...], rtol=1e-9, atol=0)
+
+
+def test_bad_deck_under_mpiexec_exits_2_with_one_message(tmp_path):
+    (tmp_path / "bad.toml").write_text(DECK.replace("count = 300", "count = -3"))
+    r = run(CLI + ["deposit", "bad.toml", "-o", "x.h5"], 2, tmp_path, timeout=120)
+    assert r.returncode == 2, (r.returncode, r.stderr)
+    assert r.stderr.count("particles.count") == 1, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_serial_run_never_loads_mpi(tmp_path):
+    code = ("import sys; from cratersim.parallel.comm import world; c = world(); "
+            "print(c.size, 'mpi4py' in sys.modules)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env())
+    assert r.stdout.split() == ["1", "False"], r.stdout + r.stderr
