@@ -49,7 +49,7 @@ def worker(args):
     if eng:
         nf = len(eng._fields) * 3 * 8
         sent = sum(len(v) for v in eng.send_idx.values())
-        per = comm.allgather(dict(ghosts=eng.st.n - eng.nown, sent=sent, bytes_step=2 * sent * nf,
+        per = comm.allgather(dict(ghosts=eng.st.n - eng.nown, sent=sent, bytes_step=sent * nf,
                                   rebuilds=eng.rebuilds - r0))
         out["ghosts_per_rank"] = float(np.mean([p["ghosts"] for p in per]))
         out["bytes_per_step_per_rank"] = float(np.mean([p["bytes_step"] for p in per]))
@@ -95,14 +95,14 @@ def main(argv=None):
     n = res[configs[0][0]][0]["n"]
     print(f"{n} grains, {args.steps} steps, median of {args.repeat} (alternating runs)")
     print(f"{'configuration':22s} {'p-steps/s':>10s} {'vs 1x1':>7s} {'comm share':>10s} {'ghosts/rank':>11s} "
-          f"{'kB/step/rank':>12s}")
+          f"{'kB sent/step/rank':>17s}")
     for name, _, _ in configs:
         rows = res[name]
         rate = statistics.median(r["rate"] for r in rows)
         cs = statistics.median(r["comm_share"] for r in rows)
         g = rows[0].get("ghosts_per_rank", 0)
         b = rows[0].get("bytes_per_step_per_rank", 0) / 1e3
-        print(f"{name:22s} {rate:10.3g} {rate / base:7.2f} {cs:10.1%} {g:11.0f} {b:12.1f}")
+        print(f"{name:22s} {rate:10.3g} {rate / base:7.2f} {cs:10.1%} {g:11.0f} {b:17.1f}")
     two = res["2 ranks x 1 thread"]
     r_rank = statistics.median(r["rate"] for r in two) / 2
     eff = r_rank / base

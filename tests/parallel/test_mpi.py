@@ -32,7 +32,10 @@ def _env():
 
 def run(args, ranks, cwd, timeout=600):
     cmd = ([MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [str(a) for a in args]
-    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout, env=_env())
+    env = _env()
+    if ranks > 2:
+        env["NUMBA_NUM_THREADS"] = "1"  # more ranks than cores on a CI machine
+    return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout, env=env)
 
 
 def scene(name, steps, ranks, tmp):
@@ -42,11 +45,12 @@ def scene(name, steps, ranks, tmp):
     return np.load(out)
 
 
-@pytest.mark.parametrize("name,steps", [("pile", 2000), ("body", 3000)])
-def test_one_and_two_ranks_agree_by_id(name, steps, tmp_path):
+@pytest.mark.parametrize("name,steps,ranks", [("pile", 2000, 2), ("body", 3000, 2), ("body", 3000, 4)])
+def test_one_and_n_ranks_agree_by_id(name, steps, ranks, tmp_path):
+    """2 ranks: two slabs; 4 ranks: 2 x 2 bricks (ghosts through edges and corners)."""
     a = scene(name, steps, 1, tmp_path)
-    b = scene(name, steps, 2, tmp_path)
-    assert int(b["ranks"]) == 2 and int(a["ranks"]) == 1
+    b = scene(name, steps, ranks, tmp_path)
+    assert int(b["ranks"]) == ranks and int(a["ranks"]) == 1
     assert np.array_equal(a["pid"], np.arange(a["pid"].shape[0]))
     assert np.array_equal(b["pid"], a["pid"])
     assert int(b["migrated"]) > 0  # grains did change owner
@@ -160,3 +164,36 @@ def test_serial_run_never_loads_mpi(tmp_path):
             "print(c.size, 'mpi4py' in sys.modules)")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=_env())
     assert r.stdout.split() == ["1", "False"], r.stdout + r.stderr
+
+
+@pytest.fixture(scope="module")
+def small_bed(tmp_path_factory):
+    from cratersim.verify.workprecision import SMALL_BED
+    d = tmp_path_factory.mktemp("mpibed")
+    (d / "bed.toml").write_text(SMALL_BED)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "bed.h5", "-q"], 1, d)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def test_impact_across_ranks_and_restart_2_to_1(small_bed):
+    """The projectile meets grains of both ranks; a 2-rank run stopped halfway finishes on 1."""
+    from cratersim.verify.workprecision import SMALL_IMPACT
+    d = small_bed
+    (d / "impact.toml").write_text(SMALL_IMPACT.format(bed="bed.h5"))
+    r = run(CLI + ["impact", "impact.toml", "-o", "one.h5", "-q"], 1, d)
+    assert r.returncode == 0, r.stderr
+    r = run(CLI + ["impact", "impact.toml", "-o", "two.h5", "-q", "--until", "0.004"], 2, d)
+    assert r.returncode == 0, r.stderr
+    r = run(CLI + ["restart", "two.h5.ckpt", "-q"], 1, d)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(d / "one.h5") as a, h5py.File(d / "two.h5") as b:
+        pa, pb = a["projectile/pos"][...], b["projectile/pos"][...]
+        assert pa.shape == pb.shape
+        # the projectile sinks through the bed and slows: a chaotic granular flow, so compare
+        # to a fraction of a grain radius, the energy budget to 1e-3 of the impact energy
+        assert np.abs(pa - pb).max() < 1e-4
+        assert b.attrs["energy_error"] == pytest.approx(a.attrs["energy_error"], abs=1e-3)
+        na = int(np.sum(~np.isnan(a["ejecta/launch_time"][...])))
+        nb = int(np.sum(~np.isnan(b["ejecta/launch_time"][...])))
+        assert na > 10 and abs(na - nb) <= max(2, na // 10)
