@@ -460,7 +460,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
 
 @njit(parallel=True, **JIT)
 def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent, g):
+                est, ktr, alph, mu, dt, tangent, g, ghosts):
     """Row pass: sets the force on each row owner i to its weight plus its pairs' forces (this
     is where forces are zeroed: one parallel region less per step); the pair's share for j is
     kept in pf/pt for the gather."""
@@ -481,6 +481,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         yi = pos[i, 1]
         zi = pos[i, 2]
         mti = mat[i]
+        oi = own[i]
         for k in range(nstart[i], nstart[i + 1]):
             j = nj[k]
             dx = pos[j, 0] - xi
@@ -547,7 +548,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             pf[k, 0] = fx
             pf[k, 1] = fy
             pf[k, 2] = fz
-            w = own[i] + own[j]
+            w = oi + own[j] if ghosts else 2
             if w != 2:
                 # MPI: a pair across a cut is computed on both ranks (half each); a pair of
                 # two ghosts is someone else's
@@ -853,7 +854,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     tangent = ip[3] != 0
     g = fp_[1] if ip[4] != 0 else 0.0
     pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent, g)
+                est, ktr, alph, mu, dt, tangent, g, ip[6] != 0)
     gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
     if ip[5] != 0:
         wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
