@@ -17,7 +17,8 @@ Conventions
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
 
 Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
-6 external rebuild control (MPI: rebuild only when ip[8] is set), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
+6 flags: & 1 MPI ghosts and external rebuild control (rebuild only when ip[8] is set),
+& 2 one thread (the pair pass sums columns directly, no gather), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
 after LIST_FULL / CAND_FULL.
 Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
 7..9 box lengths, 10 max overlap fraction, 11 max displacement since build (updated).
@@ -25,11 +26,20 @@ Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin
 from __future__ import annotations
 
 import math
+import os
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 JIT = dict(cache=True, fastmath=False, error_model="numpy")
+
+# Numba prefers TBB when libtbb is installed (Debian pulls it in with LIGGGHTS or VTK); on
+# these short parallel loops its scheduling costs 30x the work (a 200-grain deposit: 57 s
+# with TBB, 2 s with OpenMP, 5 s with the workqueue).  Prefer OpenMP, then the workqueue,
+# unless the user chose a layer.
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 # status codes returned by advance
 OK = 0
@@ -460,11 +470,26 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
 
 @njit(parallel=True, **JIT)
 def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent, g, ghosts):
+                est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
     """Row pass: sets the force on each row owner i to its weight plus its pairs' forces (this
     is where forces are zeroed: one parallel region less per step); the pair's share for j is
-    kept in pf/pt for the gather."""
+    kept in pf/pt for the gather.
+
+    direct (one thread only, rows run in order): j's shares are summed straight into
+    pf[j]/pt[j] instead, in the order the gather would sum them, and row i adds its column
+    sum when it is reached (all rows < i are done by then): the same sums, bitwise, with no
+    per-pair store and no gather pass.
+    """
     n = pos.shape[0]
+    if direct:
+        for i in range(n):
+            pf[i, 0] = 0.0
+            pf[i, 1] = 0.0
+            pf[i, 2] = 0.0
+            if tangent:
+                pt[i, 0] = 0.0
+                pt[i, 1] = 0.0
+                pt[i, 2] = 0.0
     for i in prange(n):
         fxi = 0.0
         fyi = 0.0
@@ -491,16 +516,18 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             rs = ri + rj
             d2 = dx * dx + dy * dy + dz * dz
             if d2 >= rs * rs:
-                pf[k, 0] = 0.0
-                pf[k, 1] = 0.0
-                pf[k, 2] = 0.0
                 if tangent:
                     hist[k, 0] = 0.0
                     hist[k, 1] = 0.0
                     hist[k, 2] = 0.0
-                    pt[k, 0] = 0.0
-                    pt[k, 1] = 0.0
-                    pt[k, 2] = 0.0
+                if not direct:
+                    pf[k, 0] = 0.0
+                    pf[k, 1] = 0.0
+                    pf[k, 2] = 0.0
+                    if tangent:
+                        pt[k, 0] = 0.0
+                        pt[k, 1] = 0.0
+                        pt[k, 2] = 0.0
                 continue
             dist = math.sqrt(d2)
             inv = 1.0 / dist
@@ -545,9 +572,14 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             fxi += fx
             fyi += fy
             fzi += fz
-            pf[k, 0] = fx
-            pf[k, 1] = fy
-            pf[k, 2] = fz
+            if direct:
+                pf[j, 0] -= fx
+                pf[j, 1] -= fy
+                pf[j, 2] -= fz
+            else:
+                pf[k, 0] = fx
+                pf[k, 1] = fy
+                pf[k, 2] = fz
             w = oi + own[j] if ghosts else 2
             if w != 2:
                 # MPI: a pair across a cut is computed on both ranks (half each); a pair of
@@ -560,19 +592,33 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 cx = ny * gz - nz * gy
                 cy = nz * gx - nx * gz
                 cz = nx * gy - ny * gx
-                pt[k, 0] = cj * cx  # the torque on j
-                pt[k, 1] = cj * cy
-                pt[k, 2] = cj * cz
+                if direct:
+                    pt[j, 0] += cj * cx  # the torque on j
+                    pt[j, 1] += cj * cy
+                    pt[j, 2] += cj * cz
+                else:
+                    pt[k, 0] = cj * cx
+                    pt[k, 1] = cj * cy
+                    pt[k, 2] = cj * cz
                 txi += ci * cx
                 tyi += ci * cy
                 tzi += ci * cz
-        frc[i, 0] = fxi
-        frc[i, 1] = fyi
-        frc[i, 2] = fzi - mi * g
-        if tangent:
-            trq[i, 0] = txi
-            trq[i, 1] = tyi
-            trq[i, 2] = tzi
+        if direct:
+            frc[i, 0] = fxi + pf[i, 0]
+            frc[i, 1] = fyi + pf[i, 1]
+            frc[i, 2] = (fzi - mi * g) + pf[i, 2]
+            if tangent:
+                trq[i, 0] = txi + pt[i, 0]
+                trq[i, 1] = tyi + pt[i, 1]
+                trq[i, 2] = tzi + pt[i, 2]
+        else:
+            frc[i, 0] = fxi
+            frc[i, 1] = fyi
+            frc[i, 2] = fzi - mi * g
+            if tangent:
+                trq[i, 0] = txi
+                trq[i, 1] = tyi
+                trq[i, 2] = tzi
         acc[i, 0] += dis_n
         acc[i, 1] += dis_t
         ovl[i] = dn_max
@@ -853,9 +899,13 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     dt = fp_[0]
     tangent = ip[3] != 0
     g = fp_[1] if ip[4] != 0 else 0.0
+    n = pos.shape[0]
+    # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
+    direct = (ip[6] & 2) != 0 and pf.shape[0] >= n and (pt.shape[0] >= n or not tangent)
     pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent, g, ip[6] != 0)
-    gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
+                est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
+    if not direct:
+        gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
     if ip[5] != 0:
         wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
                     estw, ktrw, alphw, muw, dt, tangent)
@@ -960,10 +1010,10 @@ def advance(nsteps, resume,
                     info[1] = np.nan
                     break
             return done, BAD_VALUE
-        # ip[6] != 0: the caller (the MPI engine) decides when lists are rebuilt
-        need = ip[8] != 0 or (ip[6] == 0 and mdisp > half_skin2)
+        # ip[6] & 1: the caller (the MPI engine) decides when lists are rebuilt
+        need = ip[8] != 0 or ((ip[6] & 1) == 0 and mdisp > half_skin2)
         for b in range(nb):
-            if ip[6] != 0:
+            if (ip[6] & 1) != 0:
                 break
             dd = 0.0
             for d in range(3):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from . import kernels as K
@@ -196,6 +197,7 @@ class Simulation:
     def _advance(self, nsteps: int, resume: int = 0) -> int:
         done_total = 0
         s = self.state
+        self.ip[6] = (self.ip[6] & 1) | (2 if numba.get_num_threads() == 1 else 0)
         while True:
             done, st = K.advance(nsteps - done_total, resume, *self._args(s))
             done_total += done

@@ -29,6 +29,7 @@ from __future__ import annotations
 import time as _time
 from math import sqrt as math_sqrt
 
+import numba
 import numpy as np
 from numba import njit
 
@@ -329,6 +330,7 @@ class Engine:
         # (each caller's request is bounded by the same simulated-time targets)
         nsteps = int(self.c.allreduce_max([float(nsteps)])[0])
         self._sync_params()
+        self.ip[6] = 1 | (2 if numba.get_num_threads() == 1 else 0)
         args = self._args()
         half_skin = 0.5 * float(self.fp[2])
         dt = float(self.fp[0])

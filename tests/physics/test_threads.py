@@ -43,3 +43,12 @@ def test_bitwise_identical_one_and_two_threads():
         assert np.array_equal(s1.by_id(name), s2.by_id(name)), name
     for k in ("total", "elastic_tangential", "dissipated_normal", "dissipated_wall"):
         assert e1[k] == e2[k], k
+
+
+def test_threading_layer_is_not_tbb_by_default():
+    """Numba picks TBB first when libtbb is installed; on these short loops it costs ~30x."""
+    import os
+    if "NUMBA_THREADING_LAYER" in os.environ or "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
+        pytest.skip("the user chose a threading layer")
+    _run(numba.config.NUMBA_NUM_THREADS, nsteps=4)
+    assert numba.threading_layer() in ("omp", "workqueue")
