@@ -5,6 +5,7 @@
 
 SCENE: pile (grains fall into a pile: many lasting contacts), gas (no gravity, fast grains
 bouncing between the walls: many migrations), body (a projectile falls into the pile),
+edge (grains exactly on the rank cut, at rest on the floor, one dropped on the middle one),
 fail (rank 1 raises: the job must abort, not hang).  Rank 0 saves arrays by particle id.
 """
 import sys
@@ -49,6 +50,19 @@ def main(scene, nsteps, out):
     vel = rng.normal(0.0, 0.3, (n, 3)) + [0.0, 0.0, -0.5]
     if scene == "gas":
         vel = rng.normal(0.0, 1.0, (n, 3)) * [1.5, 1.5, 0.2]
+    if scene == "edge":
+        # grains exactly on the rank cut (x = Lx/2): a row on the floor across it, and one
+        # dropped onto the grain whose centre lies on the cut
+        r = deck.particles.radius
+        xs = 0.012 + (np.arange(11) - 5) * 1.99 * r  # slightly pressed together
+        pos = np.zeros((12, 3))
+        pos[:11, 0] = xs
+        pos[:11, 1] = 0.008
+        pos[:11, 2] = r
+        pos[11] = [0.012, 0.008, 3.2 * r]
+        radii = np.full(12, r)
+        vel = np.zeros((12, 3))
+        vel[11, 2] = -0.3
     bodies = None
     if scene == "body":
         bodies = [dict(pos=[0.012, 0.008, 0.045], vel=[0.5, 0.0, -3.0], radius=3e-3, material=1)]

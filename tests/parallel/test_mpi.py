@@ -66,6 +66,15 @@ def test_one_and_n_ranks_agree_by_id(name, steps, ranks, tmp_path):
         assert np.abs(a["bfrc"]).max() > 0  # the projectile is in contact across the cut
 
 
+def test_grains_exactly_on_the_rank_cut(tmp_path):
+    a = scene("edge", 3000, 1, tmp_path)
+    b = scene("edge", 3000, 2, tmp_path)
+    assert np.array_equal(b["pid"], np.arange(12))
+    assert int(a["contacts"]) == int(b["contacts"]) >= 10  # the row touches, the dropped grain rests
+    assert np.abs(a["pos"] - b["pos"]).max() < 1e-12
+    assert np.abs(a["vel"] - b["vel"]).max() < 1e-9
+
+
 def test_no_grain_lost_or_duplicated_over_many_migrations(tmp_path):
     a = scene("gas", 8000, 1, tmp_path)
     b = scene("gas", 8000, 2, tmp_path)
