@@ -70,7 +70,9 @@ def test_grains_exactly_on_the_rank_cut(tmp_path):
     a = scene("edge", 3000, 1, tmp_path)
     b = scene("edge", 3000, 2, tmp_path)
     assert np.array_equal(b["pid"], np.arange(12))
-    assert int(a["contacts"]) == int(b["contacts"]) >= 10  # the row touches, the dropped grain rests
+    assert int(a["contacts"]) == int(b["contacts"])
+    # the pressed row spread and the dropped grain hit the middle one: they all moved
+    assert np.all(np.abs(a["vel"]).max(axis=1) > 0)
     assert np.abs(a["pos"] - b["pos"]).max() < 1e-12
     assert np.abs(a["vel"] - b["vel"]).max() < 1e-9
 
