@@ -108,6 +108,18 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
     return StepLimits(tR, tc, v_max, s * tc / 5, f"Hertz contact time at {v_max:.3g} m/s", s)
 
 
+def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
+    """The arguments of kernels.advance, in its order."""
+    return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
+            s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
+            s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
+            s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
+            s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
+            s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
+            s.bold_hist, s.mark,
+            t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, fp, ip, info)
+
+
 class Simulation:
     """Grains (+ large bodies) in a box, advanced by compiled kernels in chunks of steps."""
 
@@ -174,15 +186,7 @@ class Simulation:
 
     # -- stepping --------------------------------------------------------------------
     def _args(self, s: State):
-        t = self.tables
-        return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
-                s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
-                s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
-                s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
-                s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
-                s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
-                s.bold_hist, s.mark,
-                t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, self.fp, self.ip, self.info)
+        return kernel_args(s, self.tables, self.fp, self.ip, self.info)
 
     def prime(self):
         """Build lists and compute the forces of the initial state (before the first kick)."""
@@ -253,18 +257,22 @@ class Simulation:
     def _raise_instability(self, st):
         s = self.state
         i = int(self.info[0])
+        pid = int(s.pid[i]) if 0 <= i < s.n else -1
+        self.raise_guard(st, pid, float(self.info[1]))
+
+    def raise_guard(self, st, pid: int, value: float, where: str = ""):
+        """The stability guard's message for a kernel status (pid -1: a large body)."""
         t = self.time
         if st == K.OVERLAP:
-            pid = int(s.pid[i]) if 0 <= i < s.n else -1
             raise StabilityError(
-                f"stability guard at t = {t:.6g} s (step {self.step}): overlap {self.info[1]:.3g} of a radius "
+                f"stability guard at t = {t:.6g} s (step {self.step}{where}): overlap {value:.3g} of a radius "
                 f"at grain id {pid} exceeds guard.max_overlap = {self.fp[10]:g}. Either the time step does not "
                 f"resolve the contacts ({self.dt_advice()}), or the overlap is physical: the grains are too soft "
                 f"for the loads (a heavy or fast projectile pressing grains into the bed): raise the Young's "
                 f"modulus, lower projectile.velocity, or raise guard.max_overlap knowingly.")
-        which = f"grain id {int(s.pid[i])}" if 0 <= i < s.n else "a large body"
+        which = f"grain id {pid}" if pid >= 0 else "a large body"
         raise StabilityError(
-            f"stability guard at t = {t:.6g} s (step {self.step}): non-finite position or velocity of {which}. "
+            f"stability guard at t = {t:.6g} s (step {self.step}{where}): non-finite position or velocity of {which}. "
             f"The integration blew up: {self.dt_advice()}.")
 
     # -- diagnostics -----------------------------------------------------------------

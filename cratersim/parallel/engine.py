@@ -35,6 +35,7 @@ from numba import njit
 
 from .. import kernels as K
 from ..errors import StabilityError
+from ..solver import kernel_args
 from ..state import State
 from .decomp import Decomposition
 
@@ -287,16 +288,7 @@ class Engine:
 
     # -- per step --------------------------------------------------------------------------
     def _args(self):
-        s = self.st
-        t = self.sim.tables
-        return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
-                s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
-                s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
-                s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
-                s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref,
-                s.bdv, s.bdw, s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start,
-                s.bold_cand, s.bold_hist, s.mark,
-                t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, self.fp, self.ip, self.sim.info)
+        return kernel_args(self.st, self.sim.tables, self.fp, self.ip, self.sim.info)
 
     def _forward(self):
         s = self.st
@@ -366,19 +358,8 @@ class Engine:
         reports = self.c.allgather((status, pid, float(self.sim.info[1])))
         for r, (st_, pid_, val) in enumerate(reports):
             if st_ != 0:
-                sim = self.sim
                 self.sim._engine = None
-                if st_ == K.OVERLAP:
-                    raise StabilityError(
-                        f"stability guard at t = {sim.time:.6g} s (step {sim.step}, rank {r}): overlap {val:.3g} of a "
-                        f"radius at grain id {pid_} exceeds guard.max_overlap = {sim.fp[10]:g}. Either the time step "
-                        f"does not resolve the contacts ({sim.dt_advice()}), or the overlap is physical: the grains are "
-                        f"too soft for the loads: raise the Young's modulus, lower projectile.velocity, or raise "
-                        f"guard.max_overlap knowingly.")
-                which = f"grain id {pid_}" if pid_ >= 0 else "a large body"
-                raise StabilityError(
-                    f"stability guard at t = {sim.time:.6g} s (step {sim.step}, rank {r}): non-finite position or "
-                    f"velocity of {which}. The integration blew up: {sim.dt_advice()}.")
+                self.sim.raise_guard(st_, pid_, val, where=f", rank {r}")
 
     # -- migration ------------------------------------------------------------------------
     def migrate(self):

@@ -6,7 +6,8 @@
 SCENE: pile (grains fall into a pile: many lasting contacts), gas (no gravity, fast grains
 bouncing between the walls: many migrations), body (a projectile falls into the pile),
 edge (grains exactly on the rank cut, at rest on the floor, one dropped on the middle one),
-fail (rank 1 raises: the job must abort, not hang).  Rank 0 saves arrays by particle id.
+fail (rank 1 raises: the job must abort, not hang), blowup (the pile with 40 times the
+stable dt: the stability guard must stop every rank with one message).  Rank 0 saves arrays by particle id.
 """
 import sys
 
@@ -70,7 +71,7 @@ def main(scene, nsteps, out):
     sim = make_simulation(deck, pos, radii, vel=vel, tables=tables, bodies=bodies,
                           grid_top=0.06)
     lim = time_step(deck, tables, 0, float(radii.min()), 6.0)
-    sim.set_dt(lim.dt)
+    sim.set_dt(lim.dt * (40.0 if scene == "blowup" else 1.0))
     e0 = sim.energies()
     done = 0
     chunk = max(1, nsteps // 4)

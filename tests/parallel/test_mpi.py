@@ -94,6 +94,14 @@ def test_failing_rank_aborts_the_job(tmp_path):
     assert "[rank 1]" in r.stderr
 
 
+def test_stability_guard_under_mpi_stops_every_rank(tmp_path):
+    r = run([sys.executable, SCENE, "blowup", 2000, tmp_path / "x.npz"], 2, tmp_path, timeout=180)
+    assert r.returncode == 3, (r.returncode, r.stderr)
+    assert "stability guard" in r.stderr and ", rank " in r.stderr
+    assert r.stderr.count("stability guard") == 1, r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "x.npz").exists()
+
+
 DECK = """
 [box]
 size = [0.016, 0.012, 0.03]
