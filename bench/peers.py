@@ -13,7 +13,7 @@ E = 9.4e10 Pa, so cratersim's copy of the bed has fewer real contacts than LIGGG
 (both counts are printed): cost grows with contacts, so the ratio favours cratersim somewhat
 until the bed is relaxed in cratersim first.
 
-    python bench/peers.py [--steps 2000] [--repeat 2]
+    python bench/peers.py [--steps 2000] [--repeat 2] [--impact]
 """
 from __future__ import annotations
 
@@ -27,24 +27,58 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 HERE = Path(__file__).resolve().parent
 PEERS = HERE.parent.parent / "shared" / "peers" / "liggghts"
 
 
-def liggghts_rate(steps: int, np_: int) -> tuple[float, str]:
-    env = dict(os.environ, CASES="lig_stiff", NPS=str(np_))
+def liggghts_rate(steps: int, np_: int, case: str = "lig_stiff") -> tuple[float, str]:
+    env = dict(os.environ, CASES=case, NPS=str(np_))
     r = subprocess.run(["bash", str(PEERS / "run_bench.sh"), str(steps)], capture_output=True, text=True,
                        env=env, timeout=900)
-    m = re.search(r"liggghts bed .*particle_steps_per_s=([0-9.e+]+).*cpu_util=(\S+)", r.stdout)
+    label = "impact" if case == "lig_impact" else "bed"
+    m = re.search(rf"liggghts {label} .*particle_steps_per_s=([0-9.e+]+).*cpu_util=(\S+)", r.stdout)
     if not m:
         return float("nan"), r.stdout[-400:] + r.stderr[-400:]
     return float(m.group(1)), m.group(2)
+
+
+def build_impact(bed, vimp=100.0):
+    """The peers' impact.in: a 3 mm aluminium projectile (E 7e10, nu 0.33, rho 2700) at vimp
+    straight down onto the box centre, its centre R + Rp + 0.2 mm above the top grain centre."""
+    from cratersim.deck import validate
+    from cratersim.scene import make_simulation
+    from cratersim.solver import build_tables
+    (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
+    pos = bed["pos"] - np.array([x0, y0, 0.0])
+    L = (x1 - x0, y1 - y0, max(0.02, float(pos[:, 2].max()) * 1.5))
+    deck = validate({
+        "box": {"size": list(L)},
+        "particles": {"radius": 1e-3, "count": 1, "material": "quartz"},
+        "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17},
+                      "projectile": {"density": 2700.0, "youngs_modulus": 7.0e10, "poisson_ratio": 0.33}},
+        "contact": {"restitution": 0.4, "friction": 0.5},
+        "walls": {"restitution": 0.4, "friction": 0.5},
+        "gravity": {"g": 9.8},
+        "time": {"dt": 1.7845e-7},
+        "neighbour": {"skin": 0.3},
+    }, "bench")
+    tables = build_tables(deck, ["quartz", "projectile"])
+    top = float(pos[:, 2].max())
+    body = dict(pos=[L[0] / 2, L[1] / 2, top + 1e-3 + 3e-3 + 2e-4], vel=[0.0, 0.0, -vimp], radius=3e-3, material=1)
+    sim = make_simulation(deck, pos, bed["radius"], tables=tables, bodies=[body], grid_top=L[2])
+    sim.set_dt(deck.time.dt)
+    sim.prime()
+    return sim
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--impact", action="store_true",
+                    help="also the first STEPS steps of the peers' impact (100 m/s, 3 mm projectile)")
     args = ap.parse_args(argv)
     if shutil.which("liggghts") is None or not (PEERS / "run_bench.sh").exists():
         print("bench/peers.py: LIGGGHTS or the peers' scripts are not here (apt-get install liggghts "
@@ -79,6 +113,26 @@ def main(argv=None):
     print(f"{'ratio':12s} {med[('cratersim', 1)] / med[('liggghts', 1)]:14.2f} {med[('cratersim', 2)] / med[('liggghts', 2)]:14.2f}")
     print(f"cratersim contacts per grain {2 * sim.energies()['contacts'] / n:.2f} (LIGGGHTS' restart: about 4); "
           f"cratersim peak RSS {rss:.0f} MB")
+    if args.impact:
+        import numpy as np  # noqa: F401
+        ires = {(c, k): [] for c in ("cratersim", "liggghts") for k in (1, 2)}
+        for _ in range(args.repeat):
+            for k in (1, 2):
+                numba.set_num_threads(k)
+                isim = build_impact(bed)
+                t0 = time.perf_counter()
+                isim.advance(args.steps)
+                ires[("cratersim", k)].append(n * args.steps / (time.perf_counter() - t0))
+                ires[("liggghts", k)].append(liggghts_rate(args.steps, k, "lig_impact")[0])
+        im = {key: statistics.median(v) for key, v in ires.items()}
+        print(f"impact, first {args.steps} steps (projectile contacts {isim.energies()['body_contacts']} at the end)")
+        print(f"{'cratersim':12s} {im[('cratersim', 1)]:14.3e} {im[('cratersim', 2)]:14.3e}")
+        print(f"{'LIGGGHTS':12s} {im[('liggghts', 1)]:14.3e} {im[('liggghts', 2)]:14.3e}")
+        r1 = im[("cratersim", 1)] / im[("liggghts", 1)]
+        r2 = im[("cratersim", 2)] / im[("liggghts", 2)]
+        print(f"{'ratio':12s} {r1:14.2f} {r2:14.2f}   (impact ratio / bed ratio: "
+              f"{r1 / (med[('cratersim', 1)] / med[('liggghts', 1)]):.2f}, "
+              f"{r2 / (med[('cratersim', 2)] / med[('liggghts', 2)]):.2f})")
     return 0
 
 
