@@ -9,6 +9,7 @@ ratios measured in this one run.
 
     python bench/bed_throughput.py                 # 25k grains
     python bench/bed_throughput.py --tile 2        # 100k grains
+    python bench/bed_throughput.py --sizes 1,2,4,8 # cost per particle-step, 25k to 1.6M grains
 """
 from __future__ import annotations
 
@@ -99,6 +100,9 @@ def main(argv=None):
     ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (t=2: 100k grains)")
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--sizes", default="",
+                    help="comma-separated tile counts (e.g. 1,2,4,8: 25k to 1.6M grains): time the full "
+                         "model at each size instead, cost per particle-step and bytes per grain")
     args = ap.parse_args(argv)
     if not Path(args.bed).exists():
         print(f"bench: settled bed {args.bed} not found (the peers' bed_stiff.data); pass --bed", file=sys.stderr)
@@ -107,6 +111,8 @@ def main(argv=None):
     from rich.console import Console
     from rich.table import Table
     bed = read_lammps_data(args.bed)
+    if args.sizes:
+        return sizes(bed, [int(t) for t in args.sizes.split(",")], args)
     maxthreads = numba.config.NUMBA_NUM_THREADS
     configs = [("full model", dict()), ("no friction/rotation (mu=0)", dict(friction=False)),
                ("no gravity", dict(gravity=False)), ("no walls", dict(walls=False))]
@@ -151,6 +157,34 @@ def main(argv=None):
     con.print(f"state arrays: {s.bytes() / n:.0f} bytes per grain; peak RSS growth for the "
               f"{len(configs)} simulations: {(rss - rss0) * 1024 / (len(configs) * n):.0f} bytes per grain "
               f"(peak RSS {rss / 1024:.0f} MB)")
+    return 0
+
+
+def sizes(bed, tiles, args):
+    """Cost per particle-step against the grain count (one simulation alive at a time)."""
+    import gc
+
+    import numba
+    rows = []
+    for t in tiles:
+        sim = build(bed, t)
+        sim.advance(10)
+        n = sim.state.n
+        steps = max(20, int(args.steps * 25_000 / n))
+        rates = {}
+        for k in sorted({1, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(k)
+            rates[k] = statistics.median(time_run(sim, steps) for _ in range(args.repeat))
+        rows.append((n, steps, rates, sim.state.bytes() / n))
+        del sim
+        gc.collect()
+    base = rows[0][2]
+    print(f"{'grains':>9s} {'steps':>6s} " + " ".join(f"{f'{k} thr p-steps/s':>17s} {'ns/p-step':>9s} {'vs first':>8s}"
+                                                     for k in base) + f" {'bytes/grain':>11s}")
+    for n, steps, rates, b in rows:
+        cells = " ".join(f"{r:17.3g} {1e9 / r:9.1f} {base[k] / r:8.2f}" for k, r in rates.items())
+        print(f"{n:9d} {steps:6d} {cells} {b:11.0f}")
+    print("(vs first: cost per particle-step relative to the smallest bed; flat = 1.00)")
     return 0
 
 

@@ -157,7 +157,9 @@ def _cell_of(x, y, z, ox, oy, oz, cs, nx, ny, nz):
     cx = min(max(cx, 0), nx - 1)
     cy = min(max(cy, 0), ny - 1)
     cz = min(max(cz, 0), nz - 1)
-    return cx + nx * (cy + ny * cz)
+    # z fastest, then x, then y: beds are shallow, so every neighbour cell of a cell lies
+    # within nz * (nx + 1) cells of it in memory (z-layers of a wide bed would be nx * ny apart)
+    return cz + nz * (cx + nx * cy)
 
 
 @njit(**JIT)
@@ -192,9 +194,9 @@ def count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts):
     for a in prange(n):
         i = order[a]
         c = cellid[i]
-        cz = c // (nx * ny)
-        cy = (c // nx) % ny
-        cx = c % nx
+        cz = c % nz
+        cx = (c // nz) % nx
+        cy = c // (nz * nx)
         cnt = 0
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -212,7 +214,7 @@ def count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts):
                     x2 = cx + dx
                     if x2 < 0 or x2 >= nx:
                         continue
-                    c2 = x2 + nx * (y2 + ny * z2)
+                    c2 = z2 + nz * (x2 + nx * y2)
                     for b in range(max(cell_start[c2], a + 1), cell_start[c2 + 1]):
                         j = order[b]
                         ddx = pos[j, 0] - xi
@@ -232,9 +234,9 @@ def fill_pairs(pos, rad, cellid, cell_start, fp_, ip, nstart, nj):
     skin = fp_[2]
     for i in prange(n):
         c = cellid[i]
-        cz = c // (nx * ny)
-        cy = (c // nx) % ny
-        cx = c % nx
+        cz = c % nz
+        cx = (c // nz) % nx
+        cy = c // (nz * nx)
         w = nstart[i]
         xi = pos[i, 0]
         yi = pos[i, 1]
@@ -252,7 +254,7 @@ def fill_pairs(pos, rad, cellid, cell_start, fp_, ip, nstart, nj):
                     x2 = cx + dx
                     if x2 < 0 or x2 >= nx:
                         continue
-                    c2 = x2 + nx * (y2 + ny * z2)
+                    c2 = z2 + nz * (x2 + nx * y2)
                     for j in range(max(cell_start[c2], i + 1), cell_start[c2 + 1]):
                         ddx = pos[j, 0] - xi
                         ddy = pos[j, 1] - yi
