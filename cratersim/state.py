@@ -72,11 +72,16 @@ class State:
         self._alloc_cands(cand_cap if nb else 1)
 
     def _alloc_pairs(self, cap: int):
+        if cap >= 2 ** 31 or self.n >= 2 ** 31:
+            from .errors import DeckError
+            raise DeckError(f"{self.n} grains need a pair list of {cap} entries: more than the 2^31 that "
+                            f"cratersim's int32 pair indices hold; split the run over MPI ranks")
         t = self.tangent
         self.pair_cap = cap
-        self.nj = np.zeros(cap, np.int64)
-        self.trk = np.zeros(cap, np.int64)
-        self.old_j = np.zeros(cap, np.int64)
+        # pair-sized index arrays are int32 (a list of up to 2^31 pairs): 12 bytes a pair less
+        self.nj = np.zeros(cap, np.int32)
+        self.trk = np.zeros(cap, np.int32)
+        self.old_j = np.zeros(cap, np.int32)
         self.pf = np.zeros((cap, 3))
         self.hist = np.zeros((cap if t else 1, 3))
         self.old_hist = np.zeros((cap if t else 1, 3))
@@ -94,8 +99,8 @@ class State:
     def _alloc_cands(self, cap: int):
         t = self.tangent
         self.cand_cap = cap
-        self.bcand = np.zeros(cap, np.int64)
-        self.bold_cand = np.zeros(cap, np.int64)
+        self.bcand = np.zeros(cap, np.int32)
+        self.bold_cand = np.zeros(cap, np.int32)
         self.bf = np.zeros((cap, 3))
         self.bdis = np.zeros((cap, 2))
         self.bovl = np.zeros(cap)
