@@ -14,7 +14,6 @@ ratios measured in this one run.
 from __future__ import annotations
 
 import argparse
-import os
 import resource
 import statistics
 import sys

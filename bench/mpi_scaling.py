@@ -32,7 +32,7 @@ PAPER_N = 384_000
 def worker(args):
     from cratersim.parallel.comm import world
     import numpy as np
-    from bed_throughput import DEFAULT_BED, build, read_lammps_data
+    from bed_throughput import build, read_lammps_data
     comm = world()
     bed = read_lammps_data(args.bed)
     sim = build(bed, args.tile)

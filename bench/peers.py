@@ -114,7 +114,6 @@ def main(argv=None):
     print(f"cratersim contacts per grain {2 * sim.energies()['contacts'] / n:.2f} (LIGGGHTS' restart: about 4); "
           f"cratersim peak RSS {rss:.0f} MB")
     if args.impact:
-        import numpy as np  # noqa: F401
         ires = {(c, k): [] for c in ("cratersim", "liggghts") for k in (1, 2)}
         for _ in range(args.repeat):
             for k in (1, 2):

@@ -1,11 +1,6 @@
 """`cratersim check`: the resolved deck and the numbers it implies."""
 from __future__ import annotations
 
-import math
-
-from .physics.contact import hertz_peak_overlap
-
-
 #: particle-steps/s measured by bench/bed_throughput.py (25k and 100k grain settled beds,
 #: 2 threads, 2-core development machine, 2026-12-13): the basis of the run-time prediction
 RATE_2_THREADS = 1.2e7

@@ -449,7 +449,7 @@ def refuse_stiff_dashpots(deck: "Deck", partners: list[str]) -> None:
         key = _restitution_key(deck, g, other)
         e_min = _ceil2(_restitution_for_alpha(DASHPOT_SAFETY_LIMIT / s, deck.contact.damping))
         which = "grain-grain" if other == g else f"grain-{other}"
-        alt = f', or contact.damping = "paper"' if deck.contact.damping == "calibrated" and 2.0 * s <= DASHPOT_SAFETY_LIMIT else ""
+        alt = ', or contact.damping = "paper"' if deck.contact.damping == "calibrated" and 2.0 * s <= DASHPOT_SAFETY_LIMIT else ""
         raise DeckError(
             f"{key} = {e:g} ({which} contacts, {deck.contact.damping} damping): its normal dashpot "
             f"(alpha = {a:.3g}) is too stiff for the automatic time step at time.safety = {s:g} "

@@ -5,7 +5,7 @@ No physics here (that is in physics/ and kernels), no printing or files (observe
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -278,7 +278,6 @@ class Simulation:
     # -- diagnostics -----------------------------------------------------------------
     def energies(self) -> dict:
         s = self.state
-        t = self.tables
         if not self.primed:
             self.prime()
         v2 = np.einsum("ij,ij->i", s.vel, s.vel)

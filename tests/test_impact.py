@@ -1,10 +1,8 @@
 """End to end: a tiny impact forms a crater, records ejecta, closes its energy budget, and its
 output opens with the analysis and in ParaView (the XDMF points at datasets that exist)."""
-import os
 import re
 import subprocess
 import sys
-from pathlib import Path
 
 import h5py
 import numpy as np

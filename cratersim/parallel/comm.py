@@ -112,7 +112,7 @@ def world():
         n = launched_size()
         if n > 1:
             try:
-                import mpi4py  # noqa: F401
+                import mpi4py  # noqa: F401  (is it installed? MPIComm imports it)
             except ImportError:
                 from ..errors import DeckError
                 _WORLD = SerialComm()

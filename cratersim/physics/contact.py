@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
-import numpy as np
 from numba import njit
 
 DAMPING_MODELS = ("calibrated", "paper")

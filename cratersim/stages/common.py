@@ -2,7 +2,6 @@
 checkpoints, progress, signals, the energy guard)."""
 from __future__ import annotations
 
-import json
 import math
 import signal
 import time as _time

@@ -18,9 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..bed import measure_bed
-from ..deck import to_toml
-from ..errors import DeckError
-from ..io.files import Output, load_state, read_checkpoint, save_state
+from ..io.files import Output, load_state, save_state
 from ..scene import grain_radii, make_simulation, material_names, place_grains
 from ..solver import build_tables, time_step
 from ..parallel.comm import is_writer
@@ -148,7 +146,6 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until):
 
 
 def _stage_row(sim, deck):
-    s = sim.state
     cpg = sim.contacts_per_grain()
     m = measure_bed(sim.by_id("pos"), sim.by_id("rad"), deck.box.size, cpg)
     return dict(youngs_modulus=float(sim.tables.E[0]), dt=sim.dt, time=sim.time,

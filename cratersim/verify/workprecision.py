@@ -174,7 +174,6 @@ def _rel(a, b):
 
 def run(outdir: Path, quick: bool = True, console=None) -> dict:
     from ..stages.deposit import run_deposit
-    from ..bed import measure_bed
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     say = console.print if console is not None else (lambda *a, **k: None)
