@@ -160,6 +160,9 @@ def analyse(files: List[Path] = typer.Argument(..., help="impact output files (o
     con = _setup(None, quiet)
 
     def go():
+        from .parallel.comm import is_writer
+        if not is_writer():
+            return  # serial analysis: under mpiexec rank 0 does it alone
         from .analysis.report import analyse_files, print_summary
         od = outdir or (files[0].parent / (files[0].stem + "_analysis"))
         summary = analyse_files([str(f) for f in files], str(od), plots=plots)
@@ -193,6 +196,9 @@ def verify(outdir: Path = typer.Option(Path("verify"), "--outdir", "-d", help="w
     con = _setup(threads, quiet)
 
     def go():
+        from .parallel.comm import is_writer
+        if not is_writer():
+            return  # serial measurements: under mpiexec rank 0 does them alone
         from .verify.workprecision import print_report, run
         rep = run(outdir, quick=not full, console=con)
         if chung_ooi:

@@ -11,11 +11,13 @@ DECKS = Path(__file__).parent / "decks"
 
 
 def run_demo(outdir: Path, console, force=False):
+    from .parallel.comm import is_writer, world
+    writer = is_writer()  # under mpiexec: rank 0 checks and writes files, all ranks simulate
     outdir = Path(outdir)
     outdir.mkdir(parents=True, exist_ok=True)
     bed, run = outdir / "bed.h5", outdir / "run.h5"
     for p in (bed, run):
-        if p.exists() and not force:
+        if writer and p.exists() and not force:
             raise OutputExistsError(f"{p} exists: not overwriting it (pass --force, or --outdir elsewhere)")
     t0 = time.perf_counter()
     from .stages.deposit import run_deposit
@@ -26,7 +28,9 @@ def run_demo(outdir: Path, console, force=False):
     data = read_toml(DECKS / "impact_small.toml")
     data["impact"]["bed"] = str(bed.resolve())
     imp = outdir / "impact.toml"
-    imp.write_text("# written by cratersim demo from cratersim/decks/impact_small.toml\n" + to_toml(data))
+    if writer:
+        imp.write_text("# written by cratersim demo from cratersim/decks/impact_small.toml\n" + to_toml(data))
+    world().barrier()  # the deck (and the bed file) are written before any rank reads them
     from .stages.impact import run_impact
     deck, text = load_deck_any(imp)
     console.print(f"[2/3] impact {imp} -> {run}")
@@ -34,6 +38,8 @@ def run_demo(outdir: Path, console, force=False):
     t2 = time.perf_counter()
     from .analysis.report import analyse_files, print_summary
     console.print(f"[3/3] analyse {run} -> {outdir / 'analysis'}")
+    if not writer:
+        return {}
     summary = analyse_files([str(run)], str(outdir / "analysis"), plots=True)
     if not console.quiet:
         print_summary(summary, console.rc)
