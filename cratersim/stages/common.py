@@ -50,9 +50,10 @@ class Runner:
         self.chunk = 16
         self.ps_rate = 0.0
         # seconds of work per advance() call; under MPI each call ends with a gather of all
-        # grains to every rank, so calls are made longer there
+        # grains to every rank (100k grains on 2 ranks: 0.24 s, some 15 steps), so calls are
+        # made 10 s long there (outputs and checkpoints still end them on schedule)
         from ..parallel.comm import launched_size
-        self.chunk_wall = 0.25 if launched_size() == 1 else 1.0
+        self.chunk_wall = 0.25 if launched_size() == 1 else 10.0
 
     # -- signals ---------------------------------------------------------------------
     def __enter__(self):
