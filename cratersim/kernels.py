@@ -61,8 +61,9 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     the dashpots: stable for strong damping); u: the same at the full step, predicted as
     v + dt/2 a_(n-1): the work of a force F_n over a velocity-Verlet step is F_n . v_n dt, so
     booking dissipation with u makes the energy budget second order in dt like the integrator.
-    alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: tangential
-    (eta_s = alpha_t sqrt(m* k_s)), see physics/contact.py.
+    alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: the tangential one
+    times sqrt(k_s / k_n) (tables slot 2), so that eta_s = alpha_t sqrt(m* k_n) = alpha_paper
+    sqrt(m* k_s) reuses the normal square root; see physics/contact.py.
     Returns the force on i, the tangential force g on i (for torques), the energy dissipated by
     the normal dashpot this step and the work done on the tangential spring-slider this step
     (dissipation = that work minus the change of the stored spring energy, see solver).
@@ -74,7 +75,8 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     vdot = vx * nx + vy * ny + vz * nz
     udot = ux * nx + uy * ny + uz * nz
     un = -udot  # closing speed (> 0 approaching), full step
-    fn = fel - alpha * math.sqrt(meff * kn) * vdot
+    smk = math.sqrt(meff * kn)
+    fn = fel - alpha * smk * vdot
     if fn < 0.0:
         fn = 0.0  # no attraction at the end of a contact
     dis_n = (fn - fel) * un * dt
@@ -98,12 +100,18 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
             hx -= hn * nx
             hy -= hn * ny
             hz -= hn * nz
-            hp2 = hx * hx + hy * hy + hz * hz
-            if hp2 > 0.0:
-                sc = math.sqrt(hm2 / hp2)
-                hx *= sc
-                hy *= sc
-                hz *= sc
+            # rescale to the old length: sqrt(hm2 / hp2) = 1 / sqrt(1 - x), x = hn^2 / hm2, the
+            # square of the normal's turn in a step; its series to x^3 (error < 3e-13 for
+            # x < 1e-3) saves a square root on nearly every contact
+            x = hn * hn / hm2
+            if x < 1e-3:
+                sc = 1.0 + x * (0.5 + x * (0.375 + x * 0.3125))
+            else:
+                hp2 = hx * hx + hy * hy + hz * hz
+                sc = math.sqrt(hm2 / hp2) if hp2 > 0.0 else 1.0
+            hx *= sc
+            hy *= sc
+            hz *= sc
         if vdot < 0.0 and hm2 > 0.0:
             # loading: k_s grows with the overlap; keep the spring's force, not its
             # displacement (h *= k_s(old) / k_s(new)), so the secant stiffness creates no
@@ -118,7 +126,7 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
         hy += ty * dt
         hz += tz * dt
         ks = ktr * kn
-        eta = alpha_t * math.sqrt(meff * ks)
+        eta = alpha_t * smk  # alpha_t arrives times sqrt(k_s / k_n): eta_s = alpha_t sqrt(m* k_s)
         gx = ks * hx + eta * tx
         gy = ks * hy + eta * ty
         gz = ks * hz + eta * tz
@@ -570,7 +578,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             mtj = mat[j]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
                 nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mti, mtj], ktr[mti, mtj],
-                alph[mti, mtj, 0], alph[mti, mtj, 1], mu[mti, mtj], dt, hist, k, tangent)
+                alph[mti, mtj, 0], alph[mti, mtj, 2], mu[mti, mtj], dt, hist, k, tangent)
             fxi += fx
             fyi += fy
             fzi += fz
@@ -728,7 +736,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw
                 uy += wz * nx - wx * nz
                 uz += wx * ny - wy * nx
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-                nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, 0], alphw[m, 1], muw[m], dt,
+                nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, 0], alphw[m, 2], muw[m], dt,
                 hrow, w, tangent)
             frc[i, 0] += fx
             frc[i, 1] += fy
@@ -814,7 +822,7 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
             mb_ = bmat[b]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
                 nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mi_, mb_], ktr[mi_, mb_],
-                alph[mi_, mb_, 0], alph[mi_, mb_, 1], mu[mi_, mb_], dt, bhist, k, tangent)
+                alph[mi_, mb_, 0], alph[mi_, mb_, 2], mu[mi_, mb_], dt, bhist, k, tangent)
             bf[k, 0] = fx
             bf[k, 1] = fy
             bf[k, 2] = fz

@@ -45,7 +45,7 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
     E = np.array([E_override.get(n, m.youngs_modulus) for n, m in zip(names, mats)])
     nu = np.array([m.poisson_ratio for m in mats])
     rho = np.array([m.density for m in mats])
-    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm, 2)); mu = np.zeros((nm, nm))
+    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm, 3)); mu = np.zeros((nm, nm))
     e_pair = np.zeros((nm, nm))
     model = deck.contact.damping
     for a in range(nm):
@@ -55,10 +55,11 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
             ktr[a, b] = shear_ratio(nu[a], nu[b])
             alph[a, b, 0] = damping_alpha(e, model)
             alph[a, b, 1] = alpha_paper(e)
+            alph[a, b, 2] = alph[a, b, 1] * math.sqrt(ktr[a, b])  # as the kernels take it
             mu[a, b] = m_
             e_pair[a, b] = e
     w = deck.walls
-    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros((nm, 2)); muw = np.zeros(nm)
+    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros((nm, 3)); muw = np.zeros(nm)
     for a in range(nm):
         if w.material is None:
             estw[a] = effective_modulus(E[a], nu[a], None, None)
@@ -70,6 +71,7 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
             ktrw[a] = shear_ratio(nu[a], wm.poisson_ratio)
         alphw[a, 0] = damping_alpha(w.restitution, model)
         alphw[a, 1] = alpha_paper(w.restitution)
+        alphw[a, 2] = alphw[a, 1] * math.sqrt(ktrw[a])
         muw[a] = w.friction
     return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model)
 
