@@ -1,0 +1,47 @@
+"""Where a step's time goes: each kernel of the step timed alone on the peers' settled 25k bed,
+on 1 and 2 threads (best of 5 x 20 calls; the kernels run with dt = 0, so the state does not
+move).  A step = the whole velocity-Verlet step through Simulation.advance.
+
+    python bench/phases.py
+"""
+import sys, time
+from pathlib import Path
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import numba
+from bed_throughput import DEFAULT_BED, build, read_lammps_data
+from cratersim import kernels as K
+sim = build(read_lammps_data(DEFAULT_BED), 1)
+sim.advance(50)
+s, t, fp, ip = sim.state, sim.tables, sim.fp, sim.ip
+for thr in (1, 2):
+    numba.set_num_threads(thr)
+    ip[6] = 2 if thr == 1 else 0
+    direct = thr == 1
+    g = fp[1]
+    def pairs():
+        K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
+                      s.hist, s.pf, s.pt, s.acc, s.ovl, t.est, t.ktr, t.alph, t.mu, 0.0, True, g, False, direct)
+    def gather():
+        K.gather_forces(s.frc, s.trq, s.rad, s.trs, s.trk, s.pf, s.pt, True)
+    def walls():
+        K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.fdw, s.tdw,
+                      s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
+    def kd():
+        K.kick_drift(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True, s.disp2)
+    def kk():
+        K.kick(s.vel, s.omg, s.frc, s.trq, s.invm, s.invI, 0.0, True, True, s.fdw, s.tdw, s.acc)
+    def whole():
+        sim._advance(1)
+    res = {}
+    for name, f in (("pairs", pairs), ("gather", gather), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
+        if name == "gather" and direct:
+            continue
+        f()
+        best = 1e9
+        for _ in range(5):
+            t0 = time.perf_counter()
+            for _ in range(20):
+                f()
+            best = min(best, (time.perf_counter() - t0) / 20)
+        res[name] = best * 1e3
+    print(f"{thr} thread(s): " + ", ".join(f"{k} {v:.2f} ms" for k, v in res.items()))
