@@ -39,7 +39,6 @@ def worker(args):
     sim.advance(args.warm)  # the engine starts (scatter) and kernels load
     eng = sim._engine
     c0 = eng.comm_time if eng else 0.0
-    r0 = eng.rebuilds if eng else 0
     t = time.perf_counter()
     sim.advance(args.steps)
     wall = time.perf_counter() - t
@@ -49,11 +48,9 @@ def worker(args):
     if eng:
         nf = len(eng._fields) * 3 * 8
         sent = sum(len(v) for v in eng.send_idx.values())
-        per = comm.allgather(dict(ghosts=eng.st.n - eng.nown, sent=sent, bytes_step=sent * nf,
-                                  rebuilds=eng.rebuilds - r0))
+        per = comm.allgather(dict(ghosts=eng.st.n - eng.nown, sent=sent, bytes_step=sent * nf))
         out["ghosts_per_rank"] = float(np.mean([p["ghosts"] for p in per]))
         out["bytes_per_step_per_rank"] = float(np.mean([p["bytes_step"] for p in per]))
-        out["rebuild_every"] = args.steps / max(1, per[0]["rebuilds"])
     if comm.rank == 0:
         print("RESULT " + json.dumps(out), flush=True)
 

@@ -18,7 +18,8 @@ SET_HELP = "override a deck key, e.g. --set contact.friction=0.3 (repeatable)"
 
 
 def _setup(threads: Optional[int], quiet: bool):
-    from .parallel.comm import rank, set_default_threads
+    from .errors import CratersimError
+    from .parallel.comm import launched_size, rank, set_default_threads, world
     if threads is not None:
         if threads < 1:
             _fail(f"--threads {threads}: must be >= 1", 2)
@@ -26,8 +27,6 @@ def _setup(threads: Optional[int], quiet: bool):
     else:
         set_default_threads()
     from .console import Console
-    from .errors import CratersimError
-    from .parallel.comm import launched_size, world
     if launched_size() > 1:
         try:
             world()  # MPI starts on every rank at once, so that a failing rank can abort the others
@@ -39,10 +38,9 @@ def _setup(threads: Optional[int], quiet: bool):
 def _fail(msg: str, code: int):
     """Print the message and exit with code; under mpiexec, abort the whole job (MPI_Abort)."""
     from .console import Console
-    from .parallel.comm import launched_size, rank
+    from .parallel.comm import launched_size, rank, world
     if launched_size() > 1:
         import time
-        from .parallel.comm import world
         try:
             comm = world()
         except Exception:  # no mpi4py: nothing to abort
@@ -79,9 +77,6 @@ def run_guarded(fn):
               f"CRATERSIM_DEBUG=1 shows the traceback)", 1)
 
 
-_guard = run_guarded
-
-
 def _load(deck_path: Path, sets: List[str]):
     from .deck import load_deck_any
     return load_deck_any(deck_path, sets)
@@ -98,7 +93,7 @@ def check(deck: Path = typer.Argument(..., help="deck file (TOML)"),
         from .checkdeck import report
         d, text = _load(deck, set_)
         report(d, text, con)
-    _guard(go)
+    run_guarded(go)
 
 
 @app.command()
@@ -116,7 +111,7 @@ def deposit(deck: Path = typer.Argument(..., help="bed deck (TOML)"),
         d, text = _load(deck, set_)
         from .stages.deposit import run_deposit
         run_deposit(d, text, output, con, force=force, until=until)
-    _guard(go)
+    run_guarded(go)
 
 
 @app.command()
@@ -134,7 +129,7 @@ def impact(deck: Path = typer.Argument(..., help="impact deck (TOML) naming a be
         d, text = _load(deck, set_)
         from .stages.impact import run_impact
         run_impact(d, text, output, con, force=force, until=until)
-    _guard(go)
+    run_guarded(go)
 
 
 @app.command()
@@ -148,7 +143,7 @@ def restart(checkpoint: Path = typer.Argument(..., help="checkpoint file (OUTPUT
     def go():
         from .restart import restart as do
         do(checkpoint, con, until=until)
-    _guard(go)
+    run_guarded(go)
 
 
 @app.command()
@@ -169,7 +164,7 @@ def analyse(files: List[Path] = typer.Argument(..., help="impact output files (o
         if not quiet:
             print_summary(summary, con.rc)
         con.print(f"summary: {Path(od) / 'summary.json'}")
-    _guard(go)
+    run_guarded(go)
 
 
 @app.command()
@@ -183,7 +178,7 @@ def demo(outdir: Path = typer.Option(Path("demo"), "--outdir", "-d", help="where
     def go():
         from .demo import run_demo
         run_demo(outdir, con, force=force)
-    _guard(go)
+    run_guarded(go)
 
 
 @app.command()
@@ -211,7 +206,7 @@ def verify(outdir: Path = typer.Option(Path("verify"), "--outdir", "-d", help="w
         if not quiet:
             print_report(rep, con.rc)
         con.print(f"report: {Path(outdir) / 'verify.json'}; figure: {rep.get('figure')}")
-    _guard(go)
+    run_guarded(go)
 
 
 def main():  # pragma: no cover

@@ -233,8 +233,8 @@ class Simulation:
         return self._advance(nsteps, 0)
 
     # Under MPI the state below is the driver copy: after every advance() it holds all grains,
-    # gathered from the ranks (parallel/engine.py); a change made to it by hand must be
-    # followed by invalidate(), so that the ranks take their grains from it again.
+    # gathered from the ranks (parallel/engine.py).  Assigning a new state drops the ranks'
+    # copies, so that the next advance() takes its grains from it again.
     _engine = None
 
     @property
@@ -244,9 +244,6 @@ class Simulation:
     @state.setter
     def state(self, st: State):
         self._state = st
-        self._engine = None
-
-    def invalidate(self):
         self._engine = None
 
     def dt_advice(self) -> str:

@@ -75,7 +75,8 @@ class State:
         if cap >= 2 ** 31 or self.n >= 2 ** 31:
             from .errors import DeckError
             raise DeckError(f"{self.n} grains need a pair list of {cap} entries: more than the 2^31 that "
-                            f"cratersim's int32 pair indices hold; split the run over MPI ranks")
+                            f"cratersim's int32 pair indices hold (also under MPI: the driver state holds "
+                            f"every grain); fewer grains, or a smaller neighbour.skin")
         t = self.tangent
         self.pair_cap = cap
         # pair-sized index arrays are int32 (a list of up to 2^31 pairs): 12 bytes a pair less

@@ -10,9 +10,6 @@ from __future__ import annotations
 import os
 import sys
 
-_LAUNCH_VARS = ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "MPI_LOCALNRANKS", "PMIX_SIZE", "SLURM_NTASKS")
-
-
 def launched_size() -> int:
     """Rank count the launcher announced in the environment (1 if none)."""
     for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
@@ -26,7 +23,6 @@ class SerialComm:
     """What the code needs of a communicator, for one process."""
     rank = 0
     size = 1
-    local_size = 1
     mpi = False
 
     def allreduce_max(self, values):
@@ -57,10 +53,6 @@ class MPIComm:
         self.c = MPI.COMM_WORLD
         self.rank = self.c.Get_rank()
         self.size = self.c.Get_size()
-        try:
-            self.local_size = self.c.Split_type(MPI.COMM_TYPE_SHARED).Get_size()
-        except Exception:  # pragma: no cover - an MPI without shared-memory split
-            self.local_size = 1
 
     def allreduce_max(self, values):
         import numpy as np

@@ -36,7 +36,7 @@ from numba import njit
 from .. import kernels as K
 from ..errors import StabilityError
 from ..solver import kernel_args
-from ..state import State
+from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
 from .decomp import Decomposition
 
 _SHIFT = np.int64(1) << np.int64(31)
@@ -195,12 +195,9 @@ class Engine:
         self.ip[8] = 0
         self.ncell = int(g.cell_start.shape[0] - 1)
         self.comm_time = 0.0
-        self.steps = 0
         self.rebuilds = 0
         self.migrated = 0
-        r_all = g.rad
-        self.rmax = float(r_all.max()) if g.n else 0.0
-        self.moving = None
+        self.rmax = float(g.rad.max()) if g.n else 0.0
         self.scatter()
 
     # -- halo geometry ------------------------------------------------------------------
@@ -208,12 +205,10 @@ class Engine:
     def halo(self) -> float:
         return 2.0 * self.rmax + float(self.fp[2])
 
-    def _moving_names(self, st):
-        names = ["pos", "vel", "omg", "frc", "trq", "rad", "mass", "invm", "invI", "mat", "pid", "xref",
-                 "acc", "dv"]
-        if self.tangent:
-            names += ["dw", "whist"]
-        return names
+    @property
+    def _moving(self):
+        """Per-grain arrays that travel with a grain (dw and the wall history exist with friction)."""
+        return [k for k in GRAIN_ARRAYS if self.tangent or k != "dw"] + (["whist"] if self.tangent else [])
 
     def _sync_params(self):
         sim = self.sim
@@ -226,7 +221,7 @@ class Engine:
     def scatter(self):
         """Take this rank's grains and ghosts from the (replicated) driver state."""
         g = self.sim._state
-        names = self._moving_names(g)
+        names = self._moving
         owner = self.dec.owner(g.pos)
         mine = np.flatnonzero(owner == self.rank)
         mine = mine[np.argsort(g.pid[mine], kind="stable")]
@@ -245,8 +240,8 @@ class Engine:
         pids = np.concatenate([p["pid"] for p in parts])
         table = _dedupe(*select(pair_table(g, False), pids))
         btable = _dedupe(*select_body(body_table(g), pids))
-        bodies = {k: getattr(g, k).copy() for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass",
-                                                     "binvm", "binvI", "bmat", "bxref", "bdv", "bdw", "bid")}
+        bodies = {k: getattr(g, k).copy() for k in BODY_ARRAYS}
+        # dissipation of body contacts is summed over ranks at each gather: rank 0 keeps the past
         bodies["bacc"] = g.bacc.copy() if self.rank == 0 else np.zeros_like(g.bacc)
         pair_cap = max(16, int(g.pair_cap * (len(pids) / max(1, g.n))) + 64)
         self._install(parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, g.cand_cap)
@@ -338,7 +333,6 @@ class Engine:
                 d = max(d, float(np.linalg.norm(s.bpos[b] - s.bxref[b]) + 2.0 * np.linalg.norm(s.bvel[b]) * dt))
             flags = self.c.allreduce_max([float(status), d])
             self.comm_time += _time.perf_counter() - t0
-            self.steps += 1
             self.sim.step += 1
             if flags[0] != 0:
                 self._fail(int(status))
@@ -365,7 +359,7 @@ class Engine:
     def migrate(self):
         self._reverse_acc()
         s = self.st
-        names = self._moving_names(s)
+        names = self._moving
         own_idx = np.flatnonzero(s.own[: s.n] != 0)
         dest = self.dec.owner(s.pos[own_idx])
         T = pair_table(s, True)
@@ -405,9 +399,7 @@ class Engine:
             if ggot[r] is not None:
                 parts.append(ggot[r])
                 recv_pids[r] = ggot[r]["pid"]
-        bodies = {k: getattr(s, k).copy() for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass",
-                                                     "binvm", "binvI", "bmat", "bdv", "bdw", "bid", "bacc")}
-        bodies["bxref"] = s.bpos.copy()
+        bodies = {k: getattr(s, k).copy() for k in BODY_ARRAYS}
         self._install(parts, own["pid"].shape[0], bodies, T, B, recv_pids, send_pids,
                       s.pair_cap, s.cand_cap)
 
@@ -415,7 +407,7 @@ class Engine:
     def gather(self):
         self._reverse_acc()
         s = self.st
-        names = self._moving_names(s)
+        names = self._moving
         own_idx = np.flatnonzero(s.own[: s.n] != 0)
         mine = dict(arrays={k: getattr(s, k)[own_idx] for k in names}, T=pair_table(s, True), B=body_table(s),
                     bacc=s.bacc.copy())
@@ -441,7 +433,3 @@ class Engine:
         T = _concat([m["T"] for m in allm])
         B = _concat([m["B"] for m in allm])
         relist(g, self.sim.fp, self.sim.ip, T, B)
-
-    def report(self) -> dict:
-        return dict(steps=self.steps, comm_time=self.comm_time, rebuilds=self.rebuilds, migrated=self.migrated,
-                    owned=int(self.nown), ghosts=int(self.st.n - self.nown))

@@ -54,8 +54,7 @@ def test_one_and_n_ranks_agree_by_id(name, steps, ranks, tmp_path):
     assert np.array_equal(a["pid"], np.arange(a["pid"].shape[0]))
     assert np.array_equal(b["pid"], a["pid"])
     assert int(b["migrated"]) > 0  # grains did change owner
-    r = 1e-3
-    assert np.abs(a["pos"] - b["pos"]).max() < 1e-9 * r / 1e-3
+    assert np.abs(a["pos"] - b["pos"]).max() < 1e-9  # m; grains of radius 1 mm
     assert np.abs(a["vel"] - b["vel"]).max() < 1e-6
     assert np.array_equal(a["cpg"], b["cpg"])
     assert int(a["contacts"]) == int(b["contacts"]) > 100
@@ -71,8 +70,13 @@ def test_grains_exactly_on_the_rank_cut(tmp_path):
     b = scene("edge", 3000, 2, tmp_path)
     assert np.array_equal(b["pid"], np.arange(12))
     assert int(a["contacts"]) == int(b["contacts"])
-    # the pressed row spread and the dropped grain hit the middle one: they all moved
-    assert np.all(np.abs(a["vel"]).max(axis=1) > 0)
+    r = 1e-3
+    x = b["pos"][:11, 0] - 0.012
+    # the pressed row spread (it started 1.99 r apart), the grain on the cut stayed on it
+    assert x[0] < -5 * 1.99 * r - 0.1 * r and x[10] > 5 * 1.99 * r + 0.1 * r
+    assert abs(x[5]) < 1e-12
+    # the dropped grain hit the grain on the cut and bounced (it started at z = 3.2 r, falling)
+    assert b["pos"][11, 2] > 3.2 * r and abs(b["pos"][11, 0] - 0.012) < 1e-12
     assert np.abs(a["pos"] - b["pos"]).max() < 1e-12
     assert np.abs(a["vel"] - b["vel"]).max() < 1e-9
 
