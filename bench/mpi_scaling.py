@@ -25,7 +25,6 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-# the paper's impact, as `cratersim check inputs/paper_impact.toml` predicts it: particle-steps
 PAPER_N = 384_000
 
 
@@ -78,8 +77,9 @@ def main(argv=None):
     ap.add_argument("--warm", type=int, default=20)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
-    ap.add_argument("--paper-psteps", type=float, default=1.75e11,
-                    help="particle-steps of the paper's impact (cratersim check inputs/paper_impact.toml)")
+    ap.add_argument("--paper-psteps", type=float, default=1.74e11,
+                    help="particle-steps of the paper's impact at the default dt (cratersim verify: "
+                         "verify.json, paper_cost)")
     args = ap.parse_args(argv)
     if args.worker:
         return worker(args)
