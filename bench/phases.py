@@ -1,6 +1,7 @@
 """Where a step's time goes: each kernel of the step timed alone on the peers' settled 25k bed,
 on 1 and 2 threads (best of 5 x 20 calls; the kernels run with dt = 0, so the state does not
-move).  A step = the whole velocity-Verlet step through Simulation.advance.
+move).  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
+20 steps.
 
     python bench/phases.py
 """
@@ -10,6 +11,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numba
 from bed_throughput import DEFAULT_BED, build, read_lammps_data
 from cratersim import kernels as K
+STEPS = 20
 sim = build(read_lammps_data(DEFAULT_BED), 1)
 sim.advance(50)
 s, t, fp, ip = sim.state, sim.tables, sim.fp, sim.ip
@@ -24,14 +26,14 @@ for thr in (1, 2):
     def gather():
         K.gather_forces(s.frc, s.trq, s.rad, s.trs, s.trk, s.pf, s.pt, True)
     def walls():
-        K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.fdw, s.tdw,
+        K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.wtouch, s.fdw, s.tdw,
                       s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
     def kd():
         K.kick_drift(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True, s.disp2)
     def kk():
-        K.kick(s.vel, s.omg, s.frc, s.trq, s.invm, s.invI, 0.0, True, True, s.fdw, s.tdw, s.acc)
+        K.kick(s.vel, s.omg, s.frc, s.trq, s.invm, s.invI, 0.0, True, True, s.wtouch, s.fdw, s.tdw, s.acc)
     def whole():
-        sim._advance(1)
+        sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}
     for name, f in (("pairs", pairs), ("gather", gather), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
         if name == "gather" and direct:
@@ -43,5 +45,5 @@ for thr in (1, 2):
             for _ in range(20):
                 f()
             best = min(best, (time.perf_counter() - t0) / 20)
-        res[name] = best * 1e3
+        res[name] = best * 1e3 / (STEPS if name == "step" else 1)
     print(f"{thr} thread(s): " + ", ".join(f"{k} {v:.2f} ms" for k, v in res.items()))

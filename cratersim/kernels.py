@@ -33,6 +33,12 @@ import numpy as np
 from numba import njit, prange
 
 JIT = dict(cache=True, fastmath=False, error_model="numpy")
+# the contact kernels may fuse multiply-adds and multiply by reciprocals (about 5 % of a step).
+# They keep IEEE NaN/inf semantics (no "nnan"/"ninf"), so the stability guard still sees a
+# blow-up, and no reassociation, so every sum keeps its order.  The one place where the
+# one-thread and the threaded paths of the pair pass could fuse differently is guarded there;
+# tests/physics/test_threads.py checks that results stay bitwise independent of the threads.
+JITF = dict(JIT, fastmath={"contract", "arcp"})
 
 # Numba prefers TBB when libtbb is installed (Debian pulls it in with LIGGGHTS or VTK); on
 # these short parallel loops its scheduling costs 30x the work (a 200-grain deposit: 57 s
@@ -346,7 +352,7 @@ def _transpose(nstart, nj, n, trs, trk):
 
 
 @njit(**JIT)
-def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, acc, dv, dw,
+def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
             nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -471,6 +477,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         xref[i, 0] = pos[i, 0]
         xref[i, 1] = pos[i, 1]
         xref[i, 2] = pos[i, 2]
+        wtouch[i] = 1  # the wall rows were permuted: the next wall pass visits every grain
     ip[7] += 1
     return OK
 
@@ -478,7 +485,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
 # ----------------------------------------------------------------------------------------
 # forces
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JITF)
 def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
                 est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
     """Row pass: sets the force on each row owner i to its weight plus its pairs' forces (this
@@ -603,9 +610,12 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 cy = nz * gx - nx * gz
                 cz = nx * gy - ny * gx
                 if direct:
-                    pt[j, 0] += cj * cx  # the torque on j
-                    pt[j, 1] += cj * cy
-                    pt[j, 2] += cj * cz
+                    # the torque on j.  "+ 0.0" keeps the product rounded on its own, as the
+                    # gathered mode stores it (fastmath "contract" would otherwise fuse it
+                    # into the sum: results would then depend on the thread count)
+                    pt[j, 0] += cj * cx + 0.0
+                    pt[j, 1] += cj * cy + 0.0
+                    pt[j, 2] += cj * cz + 0.0
                 else:
                     pt[k, 0] = cj * cx
                     pt[k, 1] = cj * cy
@@ -663,14 +673,35 @@ def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
             trq[j, 2] += tz
 
 
-@njit(parallel=True, **JIT)
-def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
+@njit(parallel=True, **JITF)
+def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
                 estw, ktrw, alphw, muw, dt, tangent):
+    """Grain-wall contacts.  wtouch[i] = 0 says that grain i touched no wall in the previous
+    pass, so that its wall history and fdw/tdw rows are zero already: a grain that touches no
+    wall now either is skipped (no memory traffic but pos and rad) or has its rows cleared once.
+    """
     n = pos.shape[0]
     mask = ip[5]
     Lx, Ly, Lz = fp_[7], fp_[8], fp_[9]
+    # the planes' reach as bounds on the coordinates: a grain touches no wall when every
+    # coordinate lies within [lo + r, hi - r] (a plane that is off lies at infinity)
+    inf = np.inf
+    lox = 0.0 if mask & 1 else -inf
+    hix = Lx if mask & 2 else inf
+    loy = 0.0 if mask & 4 else -inf
+    hiy = Ly if mask & 8 else inf
+    loz = 0.0 if mask & 16 else -inf
+    hiz = Lz if mask & 32 else inf
     for i in prange(n):
         ri = rad[i]
+        x = pos[i, 0]
+        y = pos[i, 1]
+        z = pos[i, 2]
+        touch = ((x - lox < ri) | (hix - x < ri) | (y - loy < ri) | (hiy - y < ri)
+                 | (z - loz < ri) | (hiz - z < ri))
+        if not touch and wtouch[i] == 0:
+            continue
+        wtouch[i] = 1 if touch else 0
         mi = mass[i]
         m = mat[i]
         hrow = whist[0]
@@ -757,7 +788,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw
                 tdw[i, 2] += tz_
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JITF)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards."""
@@ -870,7 +901,7 @@ def kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, d
 
 
 @njit(parallel=True, **JIT)
-def kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, fdw, tdw, acc):
+def kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, wtouch, fdw, tdw, acc):
     n = vel.shape[0]
     h = 0.5 * dt
     for i in prange(n):
@@ -883,12 +914,61 @@ def kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, fdw, tdw, acc):
             omg[i, 0] += b * trq[i, 0]
             omg[i, 1] += b * trq[i, 1]
             omg[i, 2] += b * trq[i, 2]
-        if walls:
+        if walls and wtouch[i] != 0:
             # work of the wall's non-elastic force over the step: F_n . v_n dt (v_n full step)
             p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
             if tangent:
                 p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
             acc[i, 2] -= p * dt
+
+
+@njit(parallel=True, **JIT)
+def kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch, fdw, tdw, acc,
+                    disp2):
+    """The closing half kick of one step fused with the opening kick and drift of the next (the
+    force is the same): one pass over the grains less per step, with the very operations of
+    kick() then kick_drift(), so the results are bitwise those of the two passes."""
+    n = pos.shape[0]
+    h = 0.5 * dt
+    for i in prange(n):
+        a = h * invm[i]
+        vel[i, 0] += a * frc[i, 0]
+        vel[i, 1] += a * frc[i, 1]
+        vel[i, 2] += a * frc[i, 2]
+        b = 0.0
+        if tangent:
+            b = h * invI[i]
+            omg[i, 0] += b * trq[i, 0]
+            omg[i, 1] += b * trq[i, 1]
+            omg[i, 2] += b * trq[i, 2]
+        if walls and wtouch[i] != 0:
+            p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
+            if tangent:
+                p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
+            acc[i, 2] -= p * dt
+        dv[i, 0] = a * frc[i, 0]
+        dv[i, 1] = a * frc[i, 1]
+        dv[i, 2] = a * frc[i, 2]
+        vel[i, 0] += dv[i, 0]
+        vel[i, 1] += dv[i, 1]
+        vel[i, 2] += dv[i, 2]
+        pos[i, 0] += dt * vel[i, 0]
+        pos[i, 1] += dt * vel[i, 1]
+        pos[i, 2] += dt * vel[i, 2]
+        if tangent:
+            dw[i, 0] = b * trq[i, 0]
+            dw[i, 1] = b * trq[i, 1]
+            dw[i, 2] = b * trq[i, 2]
+            omg[i, 0] += dw[i, 0]
+            omg[i, 1] += dw[i, 1]
+            omg[i, 2] += dw[i, 2]
+        dx = pos[i, 0] - xref[i, 0]
+        dy = pos[i, 1] - xref[i, 1]
+        dz = pos[i, 2] - xref[i, 2]
+        d2 = dx * dx + dy * dy + dz * dz
+        if not (d2 <= 1e300):
+            d2 = np.inf
+        disp2[i] = d2
 
 
 @njit(parallel=True, **JIT)
@@ -901,7 +981,7 @@ def _max_of(a):
 
 
 @njit(**JIT)
-def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, fdw, tdw, acc, ovl,
+def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
                    nstart, nj, hist, pf, pt, trs, trk,
                    bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
@@ -917,7 +997,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     if not direct:
         gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
     if ip[5] != 0:
-        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, fdw, tdw, ovl, fp_, ip,
+        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
                     estw, ktrw, alphw, muw, dt, tangent)
     nb = bpos.shape[0]
     if nb > 0:
@@ -957,7 +1037,8 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
 
 @njit(**JIT)
 def advance(nsteps, resume,
-            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, fdw, tdw, acc, ovl, disp2, dv, dw,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, fdw, tdw, acc, ovl, disp2,
+            dv, dw,
             nstart, nj, hist, pf, pt, trs, trk, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
@@ -978,7 +1059,7 @@ def advance(nsteps, resume,
     if resume == 2:
         # priming: lists and the forces of the initial state, with dt = 0 so that no
         # history or dissipation is integrated
-        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, acc, dv, dw,
+        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
                      nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
                      cellid, cell_start, order, counts, tmp, itmp,
                      bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -992,16 +1073,23 @@ def advance(nsteps, resume,
             for d in range(3):
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, fdw, tdw, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
         fp_[0] = dt
         return 0, OK
+    walls = ip[5] != 0
+    owed = False  # the closing half kick of the previous step, fused into this step's first pass
     while done < nsteps:
         if resume == 0:
-            kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2)
+            if owed:
+                kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch,
+                                fdw, tdw, acc, disp2)
+                _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
+            else:
+                kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2)
             for b in range(nb):
                 h = 0.5 * dt * binvm[b]
                 for d in range(3):
@@ -1012,6 +1100,7 @@ def advance(nsteps, resume,
                         bdw[b, d] = 0.5 * dt * binvI[b] * btrq[b, d]
                         bomg[b, d] += bdw[b, d]
         resume = 0
+        owed = False
         mdisp = _max_of(disp2)
         if mdisp == np.inf:
             for i in range(pos.shape[0]):
@@ -1031,7 +1120,7 @@ def advance(nsteps, resume,
             if dd > half_skin2:
                 need = True
         if need:
-            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, acc, dv, dw,
+            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
                          nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -1044,21 +1133,25 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, fdw, tdw, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
                        nstart, nj, hist, pf, pt, trs, trk,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
-        kick(vel, omg, frc, trq, invm, invI, dt, tangent, ip[5] != 0, fdw, tdw, acc)
-        for b in range(nb):
-            h = 0.5 * dt * binvm[b]
-            for d in range(3):
-                bvel[b, d] += h * bfrc[b, d]
-                if tangent:
-                    bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]
         done += 1
         # stability guard: overlap beyond the limit, or a non-finite value
         m = _max_of(ovl)
+        bad = False
+        for b in range(nb):
+            for d in range(3):
+                if not (math.isfinite(bpos[b, d]) and math.isfinite(bvel[b, d]) and math.isfinite(bfrc[b, d])):
+                    bad = True
+        stop = m > lim or not (m == m) or bad
+        if done < nsteps and not stop:
+            owed = True  # the closing kick goes with the next step's kick and drift
+            continue
+        kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, wtouch, fdw, tdw, acc)
+        _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
         if m > lim or not (m == m):
             for i in range(pos.shape[0]):
                 if not (ovl[i] <= lim):
@@ -1066,15 +1159,21 @@ def advance(nsteps, resume,
                     info[1] = ovl[i]
                     break
             return done, OVERLAP
-        bad = False
-        for b in range(nb):
-            for d in range(3):
-                if not math.isfinite(bpos[b, d]) or not math.isfinite(bvel[b, d]):
-                    bad = True
         if bad:
             info[0] = -1
             return done, BAD_VALUE
     return done, OK
+
+
+@njit(**JIT)
+def _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent):
+    """The closing half kick of the large bodies."""
+    for b in range(bvel.shape[0]):
+        h = 0.5 * dt * binvm[b]
+        for d in range(3):
+            bvel[b, d] += h * bfrc[b, d]
+            if tangent:
+                bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]
 
 
 @njit(parallel=True, **JIT)

@@ -113,7 +113,7 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
 def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
     """The arguments of kernels.advance, in its order."""
     return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
-            s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
+            s.whist, s.wtouch, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
             s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
             s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
             s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,

@@ -32,6 +32,8 @@ class State:
         self.xref = np.zeros((n, 3), f)
         self.acc = np.zeros((n, 3), f)  # dissipated energy: normal, tangential, wall
         self.whist = np.zeros((n if tangent else 1, 6, 3), f)
+        # 1: grain i may hold wall history (touched a wall in the last wall pass, or unknown)
+        self.wtouch = np.ones(n, np.int8)
         self.fdw = np.zeros((n, 3), f)  # wall force less its elastic normal part (energy bookkeeping)
         self.tdw = np.zeros((n if tangent else 1, 3), f)
         self.ovl = np.zeros(n, f)
