@@ -22,9 +22,9 @@ for thr in (1, 2):
     g = fp[1]
     def pairs():
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
-                      s.hist, s.pf, s.pt, s.acc, s.ovl, t.est, t.ktr, t.alph, t.mu, 0.0, True, g, False, direct)
+                      s.hist, s.pf, s.pt, s.trk, s.acc, s.ovl, t.est, t.ktr, t.alph, t.mu, 0.0, True, g, False, direct)
     def gather():
-        K.gather_forces(s.frc, s.trq, s.rad, s.trs, s.trk, s.pf, s.pt, True)
+        K.gather_forces(s.frc, s.trq, s.trs, s.pf, s.pt, True)
     def walls():
         K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.wtouch, s.fdw, s.tdw,
                       s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)

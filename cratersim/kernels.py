@@ -9,7 +9,9 @@ Conventions
 -----------
 * Particles are kept sorted by cell at every list rebuild (spatial sorting); `pid` follows.
 * Half Verlet list in CSR form: row i holds j > i with |x_j - x_i| < r_i + r_j + skin.
-  A transposed index (trs, trk) lets the gather pass add the reaction to j without races.
+  With more than one thread, pair k stores its reaction to j in slot trk[k] of pf/pt; the
+  slots of column j are trs[j]..trs[j+1], in row order, so that the gather pass adds them
+  without races, reading them in sequence.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
   integrated over the contact (model.md sec. 2); carried across rebuilds and re-sorting by
   matching the pair through the sort permutation (the pair key is the two particle ids).
@@ -347,7 +349,7 @@ def _transpose(nstart, nj, n, trs, trk):
     for i in range(n):
         for k in range(nstart[i], nstart[i + 1]):
             j = nj[k]
-            trk[fill[j]] = k
+            trk[k] = fill[j]  # pair k's slot in column j (the threaded pair pass stores there)
             fill[j] += 1
 
 
@@ -486,7 +488,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
 # forces
 
 @njit(parallel=True, **JITF)
-def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
+def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, trk, acc, ovl,
                 est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
     """Row pass: sets the force on each row owner i to its weight plus its pairs' forces (this
     is where forces are zeroed: one parallel region less per step); the pair's share for j is
@@ -496,6 +498,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     pf[j]/pt[j] instead, in the order the gather would sum them, and row i adds its column
     sum when it is reached (all rows < i are done by then): the same sums, bitwise, with no
     per-pair store and no gather pass.
+    Returns the largest overlap over the smaller radius (the guard's measure).
     """
     n = pos.shape[0]
     if direct:
@@ -507,6 +510,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 pt[i, 0] = 0.0
                 pt[i, 1] = 0.0
                 pt[i, 2] = 0.0
+    omax = 0.0
     for i in prange(n):
         fxi = 0.0
         fyi = 0.0
@@ -538,13 +542,14 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                     hist[k, 1] = 0.0
                     hist[k, 2] = 0.0
                 if not direct:
-                    pf[k, 0] = 0.0
-                    pf[k, 1] = 0.0
-                    pf[k, 2] = 0.0
+                    q = trk[k]
+                    pf[q, 0] = 0.0
+                    pf[q, 1] = 0.0
+                    pf[q, 2] = 0.0
                     if tangent:
-                        pt[k, 0] = 0.0
-                        pt[k, 1] = 0.0
-                        pt[k, 2] = 0.0
+                        pt[q, 0] = 0.0
+                        pt[q, 1] = 0.0
+                        pt[q, 2] = 0.0
                 continue
             dist = math.sqrt(d2)
             inv = 1.0 / dist
@@ -594,9 +599,10 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 pf[j, 1] -= fy
                 pf[j, 2] -= fz
             else:
-                pf[k, 0] = fx
-                pf[k, 1] = fy
-                pf[k, 2] = fz
+                q = trk[k]
+                pf[q, 0] = fx
+                pf[q, 1] = fy
+                pf[q, 2] = fz
             w = oi + own[j] if ghosts else 2
             if w != 2:
                 # MPI: a pair across a cut is computed on both ranks (half each); a pair of
@@ -617,9 +623,9 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                     pt[j, 1] += cj * cy + 0.0
                     pt[j, 2] += cj * cz + 0.0
                 else:
-                    pt[k, 0] = cj * cx
-                    pt[k, 1] = cj * cy
-                    pt[k, 2] = cj * cz
+                    pt[q, 0] = cj * cx
+                    pt[q, 1] = cj * cy
+                    pt[q, 2] = cj * cz
                 txi += ci * cx
                 tyi += ci * cy
                 tzi += ci * cz
@@ -642,10 +648,12 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         acc[i, 0] += dis_n
         acc[i, 1] += dis_t
         ovl[i] = dn_max
+        omax = max(omax, dn_max)
+    return omax
 
 
 @njit(parallel=True, **JIT)
-def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
+def gather_forces(frc, trq, trs, pf, pt, tangent):
     """Column pass: j receives minus the force it exerted on each row owner i."""
     n = frc.shape[0]
     for j in prange(n):
@@ -656,14 +664,13 @@ def gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent):
         ty = 0.0
         tz = 0.0
         for q in range(trs[j], trs[j + 1]):
-            k = trk[q]
-            fx -= pf[k, 0]
-            fy -= pf[k, 1]
-            fz -= pf[k, 2]
+            fx -= pf[q, 0]
+            fy -= pf[q, 1]
+            fz -= pf[q, 2]
             if tangent:
-                tx += pt[k, 0]
-                ty += pt[k, 1]
-                tz += pt[k, 2]
+                tx += pt[q, 0]
+                ty += pt[q, 1]
+                tz += pt[q, 2]
         frc[j, 0] += fx
         frc[j, 1] += fy
         frc[j, 2] += fz
@@ -692,6 +699,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
     hiy = Ly if mask & 8 else inf
     loz = 0.0 if mask & 16 else -inf
     hiz = Lz if mask & 32 else inf
+    omax = 0.0
     for i in prange(n):
         ri = rad[i]
         x = pos[i, 0]
@@ -735,6 +743,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
                 continue
             if dn / ri > ovl[i]:
                 ovl[i] = dn / ri
+            omax = max(omax, dn / ri)
             # n points from the grain to the wall
             nx = 0.0
             ny = 0.0
@@ -786,6 +795,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
                 tdw[i, 0] += tx_
                 tdw[i, 1] += ty_
                 tdw[i, 2] += tz_
+    return omax
 
 
 @njit(parallel=True, **JITF)
@@ -870,8 +880,11 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
 
 @njit(parallel=True, **JIT)
 def kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2):
+    """The opening half kick and the drift; returns the largest squared displacement since the
+    last list build (inf for a non-finite one)."""
     n = pos.shape[0]
     h = 0.5 * dt
+    mx = 0.0
     for i in prange(n):
         a = h * invm[i]
         dv[i, 0] = a * frc[i, 0]
@@ -898,6 +911,8 @@ def kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, d
         if not (d2 <= 1e300):
             d2 = np.inf  # NaN or overflow: caught by the guard before any binning
         disp2[i] = d2
+        mx = max(mx, d2)
+    return mx
 
 
 @njit(parallel=True, **JIT)
@@ -930,6 +945,7 @@ def kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
     kick() then kick_drift(), so the results are bitwise those of the two passes."""
     n = pos.shape[0]
     h = 0.5 * dt
+    mx = 0.0
     for i in prange(n):
         a = h * invm[i]
         vel[i, 0] += a * frc[i, 0]
@@ -969,6 +985,8 @@ def kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
         if not (d2 <= 1e300):
             d2 = np.inf
         disp2[i] = d2
+        mx = max(mx, d2)
+    return mx
 
 
 @njit(parallel=True, **JIT)
@@ -992,13 +1010,13 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     n = pos.shape[0]
     # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
     direct = (ip[6] & 2) != 0 and pf.shape[0] >= n and (pt.shape[0] >= n or not tangent)
-    pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, acc, ovl,
-                est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
+    omax = pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, trk, acc,
+                       ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
     if not direct:
-        gather_forces(frc, trq, rad, trs, trk, pf, pt, tangent)
+        gather_forces(frc, trq, trs, pf, pt, tangent)
     if ip[5] != 0:
-        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
-                    estw, ktrw, alphw, muw, dt, tangent)
+        omax = max(omax, wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
+                    estw, ktrw, alphw, muw, dt, tangent))
     nb = bpos.shape[0]
     if nb > 0:
         body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
@@ -1033,6 +1051,8 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
                 bacc[b, 1] += bdis[k, 1]
                 if bovl[k] > ovl[i]:
                     ovl[i] = bovl[k]
+                omax = max(omax, bovl[k])
+    return omax
 
 
 @njit(**JIT)
@@ -1085,11 +1105,11 @@ def advance(nsteps, resume,
     while done < nsteps:
         if resume == 0:
             if owed:
-                kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch,
-                                fdw, tdw, acc, disp2)
+                mdisp = kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls,
+                                        wtouch, fdw, tdw, acc, disp2)
                 _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
             else:
-                kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2)
+                mdisp = kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2)
             for b in range(nb):
                 h = 0.5 * dt * binvm[b]
                 for d in range(3):
@@ -1099,9 +1119,10 @@ def advance(nsteps, resume,
                     if tangent:
                         bdw[b, d] = 0.5 * dt * binvI[b] * btrq[b, d]
                         bomg[b, d] += bdw[b, d]
+        else:
+            mdisp = _max_of(disp2)  # resuming after the drift
         resume = 0
         owed = False
-        mdisp = _max_of(disp2)
         if mdisp == np.inf:
             for i in range(pos.shape[0]):
                 if disp2[i] == np.inf:
@@ -1133,14 +1154,14 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
-                       nstart, nj, hist, pf, pt, trs, trk,
-                       bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
-                       bf, bt, bdis, bacc, bovl,
-                       est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
+        m = compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
+                           nstart, nj, hist, pf, pt, trs, trk,
+                           bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
+                           bf, bt, bdis, bacc, bovl,
+                           est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
         done += 1
-        # stability guard: overlap beyond the limit, or a non-finite value
-        m = _max_of(ovl)
+        # stability guard: overlap beyond the limit (m: the largest over all contacts), or a
+        # non-finite value
         bad = False
         for b in range(nb):
             for d in range(3):
