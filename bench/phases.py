@@ -29,9 +29,11 @@ for thr in (1, 2):
         K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.wtouch, s.fdw, s.tdw,
                       s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
     def kd():
-        K.kick_drift(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True, s.disp2)
+        K.integrate(K.KICK_DRIFT, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
+                    True, s.wtouch, s.fdw, s.tdw, s.acc, s.disp2)
     def kk():
-        K.kick(s.vel, s.omg, s.frc, s.trq, s.invm, s.invI, 0.0, True, True, s.wtouch, s.fdw, s.tdw, s.acc)
+        K.integrate(K.KICK, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
+                    True, s.wtouch, s.fdw, s.tdw, s.acc, s.disp2)
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}

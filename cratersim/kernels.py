@@ -202,18 +202,22 @@ def bin_particles(pos, fp_, ip, cellid, cell_start, order):
 
 
 @njit(parallel=True, **JIT)
-def count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts):
-    """counts[a] = number of b > a (sorted indices) within r_a + r_b + skin."""
+def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj):
+    """The neighbour search over the 27 cells around each particle, for b > a within
+    r_a + r_b + skin.  fill = False: counts[a] = their number, particles taken in the order
+    `order` (sorted indices, before the permutation); fill = True: the particles are sorted
+    (order = identity) and row a of the CSR list is written from nstart[a].  One kernel for
+    both keeps the compile time down."""
     n = pos.shape[0]
     nx, ny, nz = ip[0], ip[1], ip[2]
     skin = fp_[2]
     for a in prange(n):
-        i = order[a]
+        i = np.int64(a) if fill else np.int64(order[a])  # one integer type (a may be unsigned)
         c = cellid[i]
         cz = c % nz
         cx = (c // nz) % nx
         cy = c // (nz * nx)
-        cnt = 0
+        w = nstart[a] if fill else 0
         xi = pos[i, 0]
         yi = pos[i, 1]
         zi = pos[i, 2]
@@ -232,64 +236,30 @@ def count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts):
                         continue
                     c2 = z2 + nz * (x2 + nx * y2)
                     for b in range(max(cell_start[c2], a + 1), cell_start[c2 + 1]):
-                        j = order[b]
+                        j = np.int64(b) if fill else np.int64(order[b])
                         ddx = pos[j, 0] - xi
                         ddy = pos[j, 1] - yi
                         ddz = pos[j, 2] - zi
                         rc = ri + rad[j] + skin
                         if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                            cnt += 1
-        counts[a] = cnt
-
-
-@njit(parallel=True, **JIT)
-def fill_pairs(pos, rad, cellid, cell_start, fp_, ip, nstart, nj):
-    """Fill the CSR rows of already sorted particles (order = identity)."""
-    n = pos.shape[0]
-    nx, ny, nz = ip[0], ip[1], ip[2]
-    skin = fp_[2]
-    for i in prange(n):
-        c = cellid[i]
-        cz = c % nz
-        cx = (c // nz) % nx
-        cy = c // (nz * nx)
-        w = nstart[i]
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        ri = rad[i]
-        for dz in range(-1, 2):
-            z2 = cz + dz
-            if z2 < 0 or z2 >= nz:
-                continue
-            for dy in range(-1, 2):
-                y2 = cy + dy
-                if y2 < 0 or y2 >= ny:
-                    continue
-                for dx in range(-1, 2):
-                    x2 = cx + dx
-                    if x2 < 0 or x2 >= nx:
-                        continue
-                    c2 = z2 + nz * (x2 + nx * y2)
-                    for j in range(max(cell_start[c2], i + 1), cell_start[c2 + 1]):
-                        ddx = pos[j, 0] - xi
-                        ddy = pos[j, 1] - yi
-                        ddz = pos[j, 2] - zi
-                        rc = ri + rad[j] + skin
-                        if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                            nj[w] = j
+                            if fill:
+                                nj[w] = b
                             w += 1
+        if not fill:
+            counts[a] = w
 
 
 @njit(parallel=True, **JIT)
 def _permute_vec(a, order, tmp):
+    """Rows of a (n x 3m, C order) into the order `order`, three columns at a time through tmp."""
     n = a.shape[0]
-    for i in prange(n):
-        for d in range(a.shape[1]):
-            tmp[i, d] = a[order[i], d]
-    for i in prange(n):
-        for d in range(a.shape[1]):
-            a[i, d] = tmp[i, d]
+    for c0 in range(0, a.shape[1], 3):
+        for i in prange(n):
+            for d in range(3):
+                tmp[i, d] = a[order[i], c0 + d]
+        for i in prange(n):
+            for d in range(3):
+                a[i, c0 + d] = tmp[i, d]
 
 
 @njit(parallel=True, **JIT)
@@ -368,7 +338,9 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     n = pos.shape[0]
     tangent = ip[3] != 0
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
-    count_pairs(pos, rad, order, cellid, cell_start, fp_, ip, counts)
+    # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
+    counting = n >= 0
+    scan_pairs(not counting, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
     total = 0
     for a in range(n):
         total += counts[a]
@@ -423,8 +395,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         _permute_vec(dw, order, tmp)
         _permute_vec(omg, order, tmp)
         _permute_vec(trq, order, tmp)
-        for w in range(whist.shape[1]):
-            _permute_vec(whist[:, w, :], order, tmp)
+        _permute_vec(whist.reshape((n, 3 * whist.shape[1])), order, tmp)  # one compiled layout
     _permute_sca(rad, order, tmp)
     _permute_sca(mass, order, tmp)
     _permute_sca(invm, order, tmp)
@@ -440,7 +411,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     nstart[0] = 0
     for a in range(n):
         nstart[a + 1] = nstart[a] + counts[a]
-    fill_pairs(pos, rad, cellid, cell_start, fp_, ip, nstart, nj)
+    scan_pairs(counting, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
     if tangent:
         _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
     _transpose(nstart, nj, n, trs, trk)
@@ -798,13 +769,13 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
     return omax
 
 
-@njit(parallel=True, **JITF)
+@njit(**JITF)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards."""
     nb = bpos.shape[0]
     for b in range(nb):
-        for k in prange(bstart[b], bstart[b + 1]):
+        for k in range(bstart[b], bstart[b + 1]):
             i = bcand[k]
             dx = bpos[b, 0] - pos[i, 0]
             dy = bpos[b, 1] - pos[i, 1]
@@ -878,114 +849,64 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
 # ----------------------------------------------------------------------------------------
 # integration
 
+KICK_DRIFT = 0   # integrate(): the opening half kick and the drift
+KICK_KICK_DRIFT = 1  # the closing half kick of a step, then the next step's kick and drift
+KICK = 2         # the closing half kick alone
+
+
 @njit(parallel=True, **JIT)
-def kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2):
-    """The opening half kick and the drift; returns the largest squared displacement since the
-    last list build (inf for a non-finite one)."""
+def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch, fdw, tdw, acc,
+              disp2):
+    """Velocity Verlet's grain updates, one pass over the grains (one kernel for the three modes
+    keeps the compile time down).  The closing kick also books the work of the walls'
+    non-elastic force over the step, F . v dt with the full-step velocity.  The fused mode
+    does the very operations of KICK then KICK_DRIFT (the force is the same), so results are
+    bitwise those of the two passes.  Returns the largest squared displacement since the last
+    list build (inf for a non-finite one; 0 in KICK mode)."""
     n = pos.shape[0]
     h = 0.5 * dt
     mx = 0.0
     for i in prange(n):
         a = h * invm[i]
-        dv[i, 0] = a * frc[i, 0]
-        dv[i, 1] = a * frc[i, 1]
-        dv[i, 2] = a * frc[i, 2]
-        vel[i, 0] += dv[i, 0]
-        vel[i, 1] += dv[i, 1]
-        vel[i, 2] += dv[i, 2]
-        pos[i, 0] += dt * vel[i, 0]
-        pos[i, 1] += dt * vel[i, 1]
-        pos[i, 2] += dt * vel[i, 2]
-        if tangent:
-            b = h * invI[i]
-            dw[i, 0] = b * trq[i, 0]
-            dw[i, 1] = b * trq[i, 1]
-            dw[i, 2] = b * trq[i, 2]
-            omg[i, 0] += dw[i, 0]
-            omg[i, 1] += dw[i, 1]
-            omg[i, 2] += dw[i, 2]
-        dx = pos[i, 0] - xref[i, 0]
-        dy = pos[i, 1] - xref[i, 1]
-        dz = pos[i, 2] - xref[i, 2]
-        d2 = dx * dx + dy * dy + dz * dz
-        if not (d2 <= 1e300):
-            d2 = np.inf  # NaN or overflow: caught by the guard before any binning
-        disp2[i] = d2
-        mx = max(mx, d2)
-    return mx
-
-
-@njit(parallel=True, **JIT)
-def kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, wtouch, fdw, tdw, acc):
-    n = vel.shape[0]
-    h = 0.5 * dt
-    for i in prange(n):
-        a = h * invm[i]
-        vel[i, 0] += a * frc[i, 0]
-        vel[i, 1] += a * frc[i, 1]
-        vel[i, 2] += a * frc[i, 2]
-        if tangent:
-            b = h * invI[i]
-            omg[i, 0] += b * trq[i, 0]
-            omg[i, 1] += b * trq[i, 1]
-            omg[i, 2] += b * trq[i, 2]
-        if walls and wtouch[i] != 0:
-            # work of the wall's non-elastic force over the step: F_n . v_n dt (v_n full step)
-            p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
+        b = h * invI[i] if tangent else 0.0
+        if mode != KICK_DRIFT:
+            vel[i, 0] += a * frc[i, 0]
+            vel[i, 1] += a * frc[i, 1]
+            vel[i, 2] += a * frc[i, 2]
             if tangent:
-                p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
-            acc[i, 2] -= p * dt
-
-
-@njit(parallel=True, **JIT)
-def kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch, fdw, tdw, acc,
-                    disp2):
-    """The closing half kick of one step fused with the opening kick and drift of the next (the
-    force is the same): one pass over the grains less per step, with the very operations of
-    kick() then kick_drift(), so the results are bitwise those of the two passes."""
-    n = pos.shape[0]
-    h = 0.5 * dt
-    mx = 0.0
-    for i in prange(n):
-        a = h * invm[i]
-        vel[i, 0] += a * frc[i, 0]
-        vel[i, 1] += a * frc[i, 1]
-        vel[i, 2] += a * frc[i, 2]
-        b = 0.0
-        if tangent:
-            b = h * invI[i]
-            omg[i, 0] += b * trq[i, 0]
-            omg[i, 1] += b * trq[i, 1]
-            omg[i, 2] += b * trq[i, 2]
-        if walls and wtouch[i] != 0:
-            p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
+                omg[i, 0] += b * trq[i, 0]
+                omg[i, 1] += b * trq[i, 1]
+                omg[i, 2] += b * trq[i, 2]
+            if walls and wtouch[i] != 0:
+                p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
+                if tangent:
+                    p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
+                acc[i, 2] -= p * dt
+        if mode != KICK:
+            dv[i, 0] = a * frc[i, 0]
+            dv[i, 1] = a * frc[i, 1]
+            dv[i, 2] = a * frc[i, 2]
+            vel[i, 0] += dv[i, 0]
+            vel[i, 1] += dv[i, 1]
+            vel[i, 2] += dv[i, 2]
+            pos[i, 0] += dt * vel[i, 0]
+            pos[i, 1] += dt * vel[i, 1]
+            pos[i, 2] += dt * vel[i, 2]
             if tangent:
-                p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
-            acc[i, 2] -= p * dt
-        dv[i, 0] = a * frc[i, 0]
-        dv[i, 1] = a * frc[i, 1]
-        dv[i, 2] = a * frc[i, 2]
-        vel[i, 0] += dv[i, 0]
-        vel[i, 1] += dv[i, 1]
-        vel[i, 2] += dv[i, 2]
-        pos[i, 0] += dt * vel[i, 0]
-        pos[i, 1] += dt * vel[i, 1]
-        pos[i, 2] += dt * vel[i, 2]
-        if tangent:
-            dw[i, 0] = b * trq[i, 0]
-            dw[i, 1] = b * trq[i, 1]
-            dw[i, 2] = b * trq[i, 2]
-            omg[i, 0] += dw[i, 0]
-            omg[i, 1] += dw[i, 1]
-            omg[i, 2] += dw[i, 2]
-        dx = pos[i, 0] - xref[i, 0]
-        dy = pos[i, 1] - xref[i, 1]
-        dz = pos[i, 2] - xref[i, 2]
-        d2 = dx * dx + dy * dy + dz * dz
-        if not (d2 <= 1e300):
-            d2 = np.inf
-        disp2[i] = d2
-        mx = max(mx, d2)
+                dw[i, 0] = b * trq[i, 0]
+                dw[i, 1] = b * trq[i, 1]
+                dw[i, 2] = b * trq[i, 2]
+                omg[i, 0] += dw[i, 0]
+                omg[i, 1] += dw[i, 1]
+                omg[i, 2] += dw[i, 2]
+            dx = pos[i, 0] - xref[i, 0]
+            dy = pos[i, 1] - xref[i, 1]
+            dz = pos[i, 2] - xref[i, 2]
+            d2 = dx * dx + dy * dy + dz * dz
+            if not (d2 <= 1e300):
+                d2 = np.inf  # NaN or overflow: caught by the guard before any binning
+            disp2[i] = d2
+            mx = max(mx, d2)
     return mx
 
 
@@ -1104,12 +1025,10 @@ def advance(nsteps, resume,
     owed = False  # the closing half kick of the previous step, fused into this step's first pass
     while done < nsteps:
         if resume == 0:
+            mdisp = integrate(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
+                              xref, dt, tangent, walls, wtouch, fdw, tdw, acc, disp2)
             if owed:
-                mdisp = kick_kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls,
-                                        wtouch, fdw, tdw, acc, disp2)
                 _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
-            else:
-                mdisp = kick_drift(pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, disp2)
             for b in range(nb):
                 h = 0.5 * dt * binvm[b]
                 for d in range(3):
@@ -1171,7 +1090,10 @@ def advance(nsteps, resume,
         if done < nsteps and not stop:
             owed = True  # the closing kick goes with the next step's kick and drift
             continue
-        kick(vel, omg, frc, trq, invm, invI, dt, tangent, walls, wtouch, fdw, tdw, acc)
+        # (a mode of plain int type, as in the call above: a literal would compile integrate twice)
+        closing = KICK if done > 0 else KICK_DRIFT
+        integrate(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch, fdw, tdw,
+                  acc, disp2)
         _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
         if m > lim or not (m == m):
             for i in range(pos.shape[0]):
