@@ -193,6 +193,8 @@ class Simulation:
     def prime(self):
         """Build lists and compute the forces of the initial state (before the first kick)."""
         self.ip[8] = 1
+        from .precompile import warm_start
+        warm_start(self._args(self.state))  # a cold kernel cache compiles on two cores
         self._advance(0, resume=2)
         self.primed = True
         if self.et_ref is None:

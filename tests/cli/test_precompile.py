@@ -1,0 +1,46 @@
+"""Cold start: with an empty kernel cache the list rebuild and the integrator are compiled by a
+helper process while this one compiles the force kernels (cratersim/precompile.py)."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+HERE = Path(__file__).resolve().parent
+SCRIPT = f"""
+import sys
+sys.path.insert(0, {str(HERE.parent / 'physics')!r})
+import numpy as np
+from physics_scenes import make_deck, make_simulation, cloud
+from cratersim import kernels as K, precompile
+cold = precompile._cold()
+pos, rad, vel, omg = cloud(3, 1e-3, 0.1, 0.97, 0.2, 3, centre=(0.005, 0.005, 0.005))
+deck = make_deck(radius=1e-3, count=len(rad), box=(0.01, 0.01, 0.02), restitution=0.5, friction=0.5,
+                 walls=True, g=9.8, radius_spread=0.1)
+sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
+sim.advance(20)
+hits = lambda f: sum(f.stats.cache_hits.values())
+misses = lambda f: sum(f.stats.cache_misses.values())
+print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.compute_forces), precompile._cold())
+"""
+
+
+def _run(cache, **env):
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(cache), **env)
+    r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=e, timeout=600)
+    assert r.returncode == 0, r.stderr
+    return r.stdout.split()
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="the helper runs on a second core")
+def test_cold_cache_compiles_on_two_processes_then_is_warm(tmp_path):
+    cold, rebuild_hits, rebuild_misses, forces_misses, cold_after = _run(tmp_path / "cache")
+    assert cold == "True" and cold_after == "False"
+    # the helper compiled rebuild (this process loaded it from the cache), this process
+    # compiled the force kernels
+    assert int(rebuild_hits) >= 1 and int(rebuild_misses) == 0
+    assert int(forces_misses) >= 1
+    # the second run finds everything cached and starts no helper
+    cold, rebuild_hits, _, forces_misses, _ = _run(tmp_path / "cache")
+    assert cold == "False" and int(forces_misses) == 0
