@@ -22,9 +22,8 @@ for thr in (1, 2):
     g = fp[1]
     def pairs():
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
-                      s.hist, s.pf, s.pt, s.trk, s.acc, s.ovl, t.est, t.ktr, t.alph, t.mu, 0.0, True, g, False, direct)
-    def gather():
-        K.gather_forces(s.frc, s.trq, s.trs, s.pf, s.pt, True)
+                      s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.acc, s.ovl, t.est, t.ktr, t.alph,
+                      t.mu, 0.0, True, g, False, direct)
     def walls():
         K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.wtouch, s.fdw, s.tdw,
                       s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
@@ -37,9 +36,7 @@ for thr in (1, 2):
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}
-    for name, f in (("pairs", pairs), ("gather", gather), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
-        if name == "gather" and direct:
-            continue
+    for name, f in (("pairs", pairs), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
         f()
         best = 1e9
         for _ in range(5):

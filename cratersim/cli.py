@@ -53,6 +53,7 @@ def _fail(msg: str, code: int):
         sys.stdout.flush()
         sys.stderr.flush()
         if comm is not None and comm.mpi:
+            time.sleep(0.5)  # let mpiexec forward the message before the abort tears the job down
             comm.abort(code)
         os._exit(code)
     Console().error(msg)

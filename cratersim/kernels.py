@@ -9,9 +9,13 @@ Conventions
 -----------
 * Particles are kept sorted by cell at every list rebuild (spatial sorting); `pid` follows.
 * Half Verlet list in CSR form: row i holds j > i with |x_j - x_i| < r_i + r_j + skin.
-  With more than one thread, pair k stores its reaction to j in slot trk[k] of pf/pt; the
-  slots of column j are trs[j]..trs[j+1], in row order, so that the gather pass adds them
-  without races, reading them in sequence.
+  With one thread the rows run in order and j's reaction goes straight into j's column sum.
+  With more, the rows are cut into nblocks(n) blocks of consecutive rows (a function of n alone,
+  never of the thread count) run in parallel, each in order; a pair whose j lies in a later
+  block ("cross" pair) is evaluated first into its slot xc[trk[k]] (the slots of column j are
+  trs[j]..trs[j+1], in row order; xk/xr give each slot's pair and row), so that every sum adds
+  the same terms in the same order as with one thread (pair_forces).  Only the cross pairs
+  (~20 % at 25k grains, fewer for larger beds) are stored: no per-pair force array.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
   integrated over the contact (model.md sec. 2); carried across rebuilds and re-sorting by
   matching the pair through the sort permutation (the pair key is the two particle ids).
@@ -20,7 +24,7 @@ Conventions
 
 Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
 6 flags: & 1 MPI ghosts and external rebuild control (rebuild only when ip[8] is set),
-& 2 one thread (the pair pass sums columns directly, no gather), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
+& 2 one thread (the pair pass runs its rows in order, no cross slots), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
 after LIST_FULL / CAND_FULL.
 Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
 7..9 box lengths, 10 max overlap fraction, 11 max displacement since build (updated).
@@ -55,6 +59,7 @@ LIST_FULL = 1
 CAND_FULL = 2
 BAD_VALUE = 3
 OVERLAP = 4
+CROSS_FULL = 5
 
 # wall planes: index -> (axis, side) ; side 0: plane at 0 with normal +axis; side 1: plane at L, normal -axis
 
@@ -307,31 +312,60 @@ def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
 
 
 @njit(**JIT)
-def _transpose(nstart, nj, n, trs, trk):
+def nblocks(n):
+    """Row blocks of the threaded pair pass: a function of n alone, so that every sum has the
+    same order on any number of threads.  More blocks let more threads work but make more
+    pairs cross a block boundary, and cross pairs cost a store and a load more (z-fastest
+    cells, measured: 25k grains in 2 blocks 3 % cross pairs, in 8 blocks 20 %; 100k in 8
+    blocks 8 %): one block per 12,500 grains, 2 to 16 (up to 16 threads share the pass)."""
+    return min(16, max(2, n // 12_500))
+
+
+@njit(**JIT)
+def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
+    """trk[k] = the slot of cross pair k (-1 for a pair within one block); the slots of column
+    j are trs[j]..trs[j + 1], ordered by row; xk/xr[slot] = the pair and its row.  Returns the
+    number of cross pairs (the slots are assigned only when they fit in xk)."""
+    nb = nblocks(n)
     for i in range(n + 1):
         trs[i] = 0
-    npair = nstart[n]
-    for k in range(npair):
-        trs[nj[k] + 1] += 1
+    for b in range(nb):
+        hi = (b + 1) * n // nb
+        for i in range(b * n // nb, hi):
+            for k in range(nstart[i], nstart[i + 1]):
+                if nj[k] >= hi:
+                    trs[nj[k] + 1] += 1
     for i in range(n):
         trs[i + 1] += trs[i]
+    if trs[n] > xk.shape[0]:
+        return trs[n]
     fill = trs[:n].copy()
-    for i in range(n):
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nj[k]
-            trk[k] = fill[j]  # pair k's slot in column j (the threaded pair pass stores there)
-            fill[j] += 1
+    for b in range(nb):
+        hi = (b + 1) * n // nb
+        for i in range(b * n // nb, hi):
+            for k in range(nstart[i], nstart[i + 1]):
+                j = nj[k]
+                if j >= hi:
+                    q = fill[j]
+                    trk[k] = q
+                    xk[q] = k
+                    xr[q] = i
+                    fill[j] += 1
+                else:
+                    trk[k] = -1
+    return trs[n]
 
 
 @njit(**JIT)
 def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
-            nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
+            nstart, nj, hist, trs, trk, xk, xr, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
             fp_, ip):
     """Sort by cell, rebuild the pair list and body candidate lists, carry all history.
 
-    Returns OK, LIST_FULL or CAND_FULL (then nothing but the counts was touched).
+    Returns OK, LIST_FULL or CAND_FULL (then nothing but the counts was touched), or CROSS_FULL
+    (the state is sorted and listed, but the cross slots need more room: rebuild again).
     own[i] = 0 marks a ghost (a copy of another MPI rank's grain): ghosts are never body
     candidates, so that each grain-body contact is counted on the rank that owns the grain.
     """
@@ -414,7 +448,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     scan_pairs(counting, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
     if tangent:
         _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
-    _transpose(nstart, nj, n, trs, trk)
+    ncross = _cross_slots(nstart, nj, n, trs, trk, xk, xr)
     # body candidates in the new indexing, with their history
     if nb > 0:
         skin = fp_[2]
@@ -452,209 +486,243 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         xref[i, 2] = pos[i, 2]
         wtouch[i] = 1  # the wall rows were permuted: the next wall pass visits every grain
     ip[7] += 1
+    if ncross > xk.shape[0]:
+        # the lists are complete, the cross slots are not: grow them, then rebuild again
+        ip[9] = ncross
+        return CROSS_FULL
     return OK
 
 
 # ----------------------------------------------------------------------------------------
 # forces
 
-@njit(parallel=True, **JITF)
-def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, trk, acc, ovl,
-                est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
-    """Row pass: sets the force on each row owner i to its weight plus its pairs' forces (this
-    is where forces are zeroed: one parallel region less per step); the pair's share for j is
-    kept in pf/pt for the gather.
+@njit(inline="always", **JITF)
+def _row(i, pos, vel, omg, dv, dw, rad, mass, tangent):
+    """Row i's values for _pair, loaded once per row (a tuple: Numba's inliner takes no more
+    than about twenty arguments)."""
+    if tangent:
+        return (pos[i, 0], pos[i, 1], pos[i, 2], rad[i], mass[i], vel[i, 0], vel[i, 1], vel[i, 2],
+                dv[i, 0], dv[i, 1], dv[i, 2], omg[i, 0], omg[i, 1], omg[i, 2], dw[i, 0], dw[i, 1], dw[i, 2])
+    return (pos[i, 0], pos[i, 1], pos[i, 2], rad[i], mass[i], vel[i, 0], vel[i, 1], vel[i, 2],
+            dv[i, 0], dv[i, 1], dv[i, 2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
-    direct (one thread only, rows run in order): j's shares are summed straight into
-    pf[j]/pt[j] instead, in the order the gather would sum them, and row i adds its column
-    sum when it is reached (all rows < i are done by then): the same sums, bitwise, with no
-    per-pair store and no gather pass.
-    Returns the largest overlap over the smaller radius (the guard's measure).
+
+@njit(inline="always", **JITF)
+def _pair(k, j, row, mti, pos, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, dt, tangent):
+    """One listed pair (i, j) seen from row i (row = _row(i, ...), mti = mat[i]): (touching,
+    force on i, n x g, the lever arms ci and cj, the normal and tangential dissipation, the
+    overlap over the smaller radius).  A pair that does not touch has its history cleared."""
+    xi, yi, zi, ri, mi, vi0, vi1, vi2, ui0, ui1, ui2, oi0, oi1, oi2, wi0, wi1, wi2 = row
+    dx = pos[j, 0] - xi
+    dy = pos[j, 1] - yi
+    dz = pos[j, 2] - zi
+    rj = rad[j]
+    rs = ri + rj
+    d2 = dx * dx + dy * dy + dz * dz
+    if d2 >= rs * rs:
+        if tangent:
+            hist[k, 0] = 0.0
+            hist[k, 1] = 0.0
+            hist[k, 2] = 0.0
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    dist = math.sqrt(d2)
+    inv = 1.0 / dist
+    nx = dx * inv
+    ny = dy * inv
+    nz = dz * inv
+    dn = rs - dist
+    r_over = dn / min(ri, rj)
+    mj = mass[j]
+    reff = ri * rj / rs
+    meff = mi * mj / (mi + mj)
+    vx = vel[j, 0] - vi0
+    vy = vel[j, 1] - vi1
+    vz = vel[j, 2] - vi2
+    ux = vx + dv[j, 0] - ui0
+    uy = vy + dv[j, 1] - ui1
+    uz = vz + dv[j, 2] - ui2
+    # one contact point in the middle of the overlap: lever arms ci + cj = distance,
+    # so contact moments balance and angular momentum is conserved
+    ci = ri - 0.5 * dn
+    cj = rj - 0.5 * dn
+    if tangent:
+        # contact point velocities: i at +ci n, j at -cj n
+        wx = -cj * omg[j, 0] - ci * oi0
+        wy = -cj * omg[j, 1] - ci * oi1
+        wz = -cj * omg[j, 2] - ci * oi2
+        vx += wy * nz - wz * ny
+        vy += wz * nx - wx * nz
+        vz += wx * ny - wy * nx
+        wx -= cj * dw[j, 0] + ci * wi0
+        wy -= cj * dw[j, 1] + ci * wi1
+        wz -= cj * dw[j, 2] + ci * wi2
+        ux += wy * nz - wz * ny
+        uy += wz * nx - wx * nz
+        uz += wx * ny - wy * nx
+    mtj = mat[j]
+    fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
+        nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mti, mtj], ktr[mti, mtj],
+        alph[mti, mtj, 0], alph[mti, mtj, 2], mu[mti, mtj], dt, hist, k, tangent)
+    cx = 0.0
+    cy = 0.0
+    cz = 0.0
+    if tangent:
+        cx = ny * gz - nz * gy
+        cy = nz * gx - nx * gz
+        cz = nx * gy - ny * gx
+    return True, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over
+
+
+@njit(inline="always", **JITF)
+def _cross_pair(s, xk, xr, xc, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, est, ktr, alph, mu, dt, tangent):
+    """Phase 1 of the threaded pair pass: cross pair slot s into xc[s]."""
+    k = xk[s]
+    i = xr[s]
+    touch, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over = _pair(
+        k, nj[k], _row(i, pos, vel, omg, dv, dw, rad, mass, tangent), mat[i], pos, vel, omg, dv, dw, rad, mass,
+        mat, hist, est, ktr, alph, mu, dt, tangent)
+    xc[s, 10] = r_over if touch else -1.0
+    if touch:
+        xc[s, 0] = fx
+        xc[s, 1] = fy
+        xc[s, 2] = fz
+        xc[s, 3] = cx
+        xc[s, 4] = cy
+        xc[s, 5] = cz
+        xc[s, 6] = ci
+        xc[s, 7] = cj
+        xc[s, 8] = dsn
+        xc[s, 9] = dst
+
+
+@njit(parallel=True, **JITF)
+def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+                colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
+    """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
+    (this is where forces are zeroed), and adds each pair's reaction to j's column sum.
+
+    direct (one thread): the rows run in order and j's reaction goes straight into its column
+    sum colf/colt[j], complete when row j is reached (every row < j is done).
+    Otherwise the rows are cut into nblocks(n) blocks run in parallel, each in order.  Phase 1
+    evaluates the cross pairs (j in a later block) into their slots xc (in parallel over the
+    slots); phase 2 starts each column sum from its cross slots (rows of earlier blocks, in row
+    order), then runs the block's rows as the direct mode does, reading cross pairs back from
+    their slots.  Every column and row sum thus adds the same terms in the same order as the
+    direct mode: results are bitwise the same on any number of threads.
+    xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
+    relative overlap (-1: the pair does not touch).
+    (No max reduction over the rows here: Numba 0.68's parfor pass fails on it in this loop
+    nest; wall_forces, or _max_of without walls, takes the guard's maximum.)
     """
     n = pos.shape[0]
-    if direct:
-        for i in range(n):
-            pf[i, 0] = 0.0
-            pf[i, 1] = 0.0
-            pf[i, 2] = 0.0
+    nb = 1 if direct else nblocks(n)
+    if not direct:
+        for s in prange(trs[n]):
+            _cross_pair(s, xk, xr, xc, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, est, ktr, alph, mu, dt,
+                        tangent)
+    for blk in prange(nb):
+        lo = blk * n // nb
+        hi = (blk + 1) * n // nb
+        for j in range(lo, hi):
+            fx = 0.0
+            fy = 0.0
+            fz = 0.0
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            if not direct:
+                for q in range(trs[j], trs[j + 1]):
+                    if xc[q, 10] >= 0.0:
+                        fx -= xc[q, 0]
+                        fy -= xc[q, 1]
+                        fz -= xc[q, 2]
+                        if tangent:
+                            tx += xc[q, 7] * xc[q, 3]
+                            ty += xc[q, 7] * xc[q, 4]
+                            tz += xc[q, 7] * xc[q, 5]
+            colf[j, 0] = fx
+            colf[j, 1] = fy
+            colf[j, 2] = fz
             if tangent:
-                pt[i, 0] = 0.0
-                pt[i, 1] = 0.0
-                pt[i, 2] = 0.0
-    omax = 0.0
-    for i in prange(n):
-        fxi = 0.0
-        fyi = 0.0
-        fzi = 0.0
-        txi = 0.0
-        tyi = 0.0
-        tzi = 0.0
-        dn_max = 0.0
-        dis_n = 0.0
-        dis_t = 0.0
-        ri = rad[i]
-        mi = mass[i]
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        mti = mat[i]
-        oi = own[i]
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nj[k]
-            dx = pos[j, 0] - xi
-            dy = pos[j, 1] - yi
-            dz = pos[j, 2] - zi
-            rj = rad[j]
-            rs = ri + rj
-            d2 = dx * dx + dy * dy + dz * dz
-            if d2 >= rs * rs:
-                if tangent:
-                    hist[k, 0] = 0.0
-                    hist[k, 1] = 0.0
-                    hist[k, 2] = 0.0
-                if not direct:
-                    q = trk[k]
-                    pf[q, 0] = 0.0
-                    pf[q, 1] = 0.0
-                    pf[q, 2] = 0.0
-                    if tangent:
-                        pt[q, 0] = 0.0
-                        pt[q, 1] = 0.0
-                        pt[q, 2] = 0.0
-                continue
-            dist = math.sqrt(d2)
-            inv = 1.0 / dist
-            nx = dx * inv
-            ny = dy * inv
-            nz = dz * inv
-            dn = rs - dist
-            r_over = dn / min(ri, rj)
-            if r_over > dn_max:
-                dn_max = r_over
-            mj = mass[j]
-            reff = ri * rj / rs
-            meff = mi * mj / (mi + mj)
-            vx = vel[j, 0] - vel[i, 0]
-            vy = vel[j, 1] - vel[i, 1]
-            vz = vel[j, 2] - vel[i, 2]
-            ux = vx + dv[j, 0] - dv[i, 0]
-            uy = vy + dv[j, 1] - dv[i, 1]
-            uz = vz + dv[j, 2] - dv[i, 2]
-            # one contact point in the middle of the overlap: lever arms ci + cj = distance,
-            # so contact moments balance and angular momentum is conserved
-            ci = ri - 0.5 * dn
-            cj = rj - 0.5 * dn
-            if tangent:
-                # contact point velocities: i at +ci n, j at -cj n
-                wx = -cj * omg[j, 0] - ci * omg[i, 0]
-                wy = -cj * omg[j, 1] - ci * omg[i, 1]
-                wz = -cj * omg[j, 2] - ci * omg[i, 2]
-                vx += wy * nz - wz * ny
-                vy += wz * nx - wx * nz
-                vz += wx * ny - wy * nx
-                wx -= cj * dw[j, 0] + ci * dw[i, 0]
-                wy -= cj * dw[j, 1] + ci * dw[i, 1]
-                wz -= cj * dw[j, 2] + ci * dw[i, 2]
-                ux += wy * nz - wz * ny
-                uy += wz * nx - wx * nz
-                uz += wx * ny - wy * nx
-            mtj = mat[j]
-            fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-                nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mti, mtj], ktr[mti, mtj],
-                alph[mti, mtj, 0], alph[mti, mtj, 2], mu[mti, mtj], dt, hist, k, tangent)
-            fxi += fx
-            fyi += fy
-            fzi += fz
-            if direct:
-                pf[j, 0] -= fx
-                pf[j, 1] -= fy
-                pf[j, 2] -= fz
-            else:
-                q = trk[k]
-                pf[q, 0] = fx
-                pf[q, 1] = fy
-                pf[q, 2] = fz
-            w = oi + own[j] if ghosts else 2
-            if w != 2:
-                # MPI: a pair across a cut is computed on both ranks (half each); a pair of
-                # two ghosts is someone else's
-                dsn *= 0.5 * w
-                dst *= 0.5 * w
-            dis_n += dsn
-            dis_t += dst
-            if tangent:
-                cx = ny * gz - nz * gy
-                cy = nz * gx - nx * gz
-                cz = nx * gy - ny * gx
-                if direct:
-                    # the torque on j.  "+ 0.0" keeps the product rounded on its own, as the
-                    # gathered mode stores it (fastmath "contract" would otherwise fuse it
-                    # into the sum: results would then depend on the thread count)
-                    pt[j, 0] += cj * cx + 0.0
-                    pt[j, 1] += cj * cy + 0.0
-                    pt[j, 2] += cj * cz + 0.0
+                colt[j, 0] = tx
+                colt[j, 1] = ty
+                colt[j, 2] = tz
+        for i in range(lo, hi):
+            fxi = 0.0
+            fyi = 0.0
+            fzi = 0.0
+            txi = 0.0
+            tyi = 0.0
+            tzi = 0.0
+            dn_max = 0.0
+            dis_n = 0.0
+            dis_t = 0.0
+            mi = mass[i]
+            oi = own[i]
+            mti = mat[i]
+            row = _row(i, pos, vel, omg, dv, dw, rad, mass, tangent)
+            for k in range(nstart[i], nstart[i + 1]):
+                j = nj[k]
+                if j >= hi:
+                    sl = trk[k]
+                    r_over = xc[sl, 10]
+                    if r_over < 0.0:
+                        continue
+                    fx = xc[sl, 0]
+                    fy = xc[sl, 1]
+                    fz = xc[sl, 2]
+                    cx = xc[sl, 3]
+                    cy = xc[sl, 4]
+                    cz = xc[sl, 5]
+                    ci = xc[sl, 6]
+                    dsn = xc[sl, 8]
+                    dst = xc[sl, 9]
                 else:
-                    pt[q, 0] = cj * cx
-                    pt[q, 1] = cj * cy
-                    pt[q, 2] = cj * cz
-                txi += ci * cx
-                tyi += ci * cy
-                tzi += ci * cz
-        if direct:
-            frc[i, 0] = fxi + pf[i, 0]
-            frc[i, 1] = fyi + pf[i, 1]
-            frc[i, 2] = (fzi - mi * g) + pf[i, 2]
+                    touch, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over = _pair(
+                        k, j, row, mti, pos, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, dt, tangent)
+                    if not touch:
+                        continue
+                    colf[j, 0] -= fx
+                    colf[j, 1] -= fy
+                    colf[j, 2] -= fz
+                    if tangent:
+                        colt[j, 0] += cj * cx  # the torque on j
+                        colt[j, 1] += cj * cy
+                        colt[j, 2] += cj * cz
+                fxi += fx
+                fyi += fy
+                fzi += fz
+                if r_over > dn_max:
+                    dn_max = r_over
+                w = oi + own[j] if ghosts else 2
+                if w != 2:
+                    # MPI: a pair across a cut is computed on both ranks (half each); a pair of
+                    # two ghosts is someone else's
+                    dsn *= 0.5 * w
+                    dst *= 0.5 * w
+                dis_n += dsn
+                dis_t += dst
+                if tangent:
+                    txi += ci * cx
+                    tyi += ci * cy
+                    tzi += ci * cz
+            frc[i, 0] = fxi + colf[i, 0]
+            frc[i, 1] = fyi + colf[i, 1]
+            frc[i, 2] = (fzi - mi * g) + colf[i, 2]
             if tangent:
-                trq[i, 0] = txi + pt[i, 0]
-                trq[i, 1] = tyi + pt[i, 1]
-                trq[i, 2] = tzi + pt[i, 2]
-        else:
-            frc[i, 0] = fxi
-            frc[i, 1] = fyi
-            frc[i, 2] = fzi - mi * g
-            if tangent:
-                trq[i, 0] = txi
-                trq[i, 1] = tyi
-                trq[i, 2] = tzi
-        acc[i, 0] += dis_n
-        acc[i, 1] += dis_t
-        ovl[i] = dn_max
-        omax = max(omax, dn_max)
-    return omax
-
-
-@njit(parallel=True, **JIT)
-def gather_forces(frc, trq, trs, pf, pt, tangent):
-    """Column pass: j receives minus the force it exerted on each row owner i."""
-    n = frc.shape[0]
-    for j in prange(n):
-        fx = 0.0
-        fy = 0.0
-        fz = 0.0
-        tx = 0.0
-        ty = 0.0
-        tz = 0.0
-        for q in range(trs[j], trs[j + 1]):
-            fx -= pf[q, 0]
-            fy -= pf[q, 1]
-            fz -= pf[q, 2]
-            if tangent:
-                tx += pt[q, 0]
-                ty += pt[q, 1]
-                tz += pt[q, 2]
-        frc[j, 0] += fx
-        frc[j, 1] += fy
-        frc[j, 2] += fz
-        if tangent:
-            trq[j, 0] += tx
-            trq[j, 1] += ty
-            trq[j, 2] += tz
+                trq[i, 0] = txi + colt[i, 0]
+                trq[i, 1] = tyi + colt[i, 1]
+                trq[i, 2] = tzi + colt[i, 2]
+            acc[i, 0] += dis_n
+            acc[i, 1] += dis_t
+            ovl[i] = dn_max
 
 
 @njit(parallel=True, **JITF)
 def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
                 estw, ktrw, alphw, muw, dt, tangent):
-    """Grain-wall contacts.  wtouch[i] = 0 says that grain i touched no wall in the previous
+    """Grain-wall contacts; returns the largest ovl[i] of all grains (pairs and walls).
+    wtouch[i] = 0 says that grain i touched no wall in the previous
     pass, so that its wall history and fdw/tdw rows are zero already: a grain that touches no
     wall now either is skipped (no memory traffic but pos and rad) or has its rows cleared once.
     """
@@ -679,6 +747,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
         touch = ((x - lox < ri) | (hix - x < ri) | (y - loy < ri) | (hiy - y < ri)
                  | (z - loz < ri) | (hiz - z < ri))
         if not touch and wtouch[i] == 0:
+            omax = max(omax, ovl[i])
             continue
         wtouch[i] = 1 if touch else 0
         mi = mass[i]
@@ -714,7 +783,6 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
                 continue
             if dn / ri > ovl[i]:
                 ovl[i] = dn / ri
-            omax = max(omax, dn / ri)
             # n points from the grain to the wall
             nx = 0.0
             ny = 0.0
@@ -766,6 +834,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
                 tdw[i, 0] += tx_
                 tdw[i, 1] += ty_
                 tdw[i, 2] += tz_
+        omax = max(omax, ovl[i])
     return omax
 
 
@@ -921,7 +990,7 @@ def _max_of(a):
 
 @njit(**JIT)
 def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
-                   nstart, nj, hist, pf, pt, trs, trk,
+                   nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
                    bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
                    est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip):
@@ -930,14 +999,13 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     g = fp_[1] if ip[4] != 0 else 0.0
     n = pos.shape[0]
     # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
-    direct = (ip[6] & 2) != 0 and pf.shape[0] >= n and (pt.shape[0] >= n or not tangent)
-    omax = pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, pf, pt, trk, acc,
-                       ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
-    if not direct:
-        gather_forces(frc, trq, trs, pf, pt, tangent)
+    pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+                colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, (ip[6] & 2) != 0)
     if ip[5] != 0:
-        omax = max(omax, wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
-                    estw, ktrw, alphw, muw, dt, tangent))
+        omax = wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
+                           estw, ktrw, alphw, muw, dt, tangent)
+    else:
+        omax = _max_of(ovl)
     nb = bpos.shape[0]
     if nb > 0:
         body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
@@ -980,7 +1048,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
 def advance(nsteps, resume,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, fdw, tdw, acc, ovl, disp2,
             dv, dw,
-            nstart, nj, hist, pf, pt, trs, trk, old_start, old_j, old_hist,
+            nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, old_start, old_j, old_hist,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
             bstart, bcand, bhist, bf, bt, bdis, bacc, bovl, bold_start, bold_cand, bold_hist, mark,
@@ -1001,7 +1069,7 @@ def advance(nsteps, resume,
         # priming: lists and the forces of the initial state, with dt = 0 so that no
         # history or dissipation is integrated
         st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
-                     nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
+                     nstart, nj, hist, trs, trk, xk, xr, old_start, old_j, old_hist,
                      cellid, cell_start, order, counts, tmp, itmp,
                      bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
                      fp_, ip)
@@ -1015,7 +1083,7 @@ def advance(nsteps, resume,
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
         compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
-                       nstart, nj, hist, pf, pt, trs, trk,
+                       nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
@@ -1061,7 +1129,7 @@ def advance(nsteps, resume,
                 need = True
         if need:
             st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
-                         nstart, nj, hist, trs, trk, old_start, old_j, old_hist,
+                         nstart, nj, hist, trs, trk, xk, xr, old_start, old_j, old_hist,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
                          fp_, ip)
@@ -1074,7 +1142,7 @@ def advance(nsteps, resume,
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
         m = compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
-                           nstart, nj, hist, pf, pt, trs, trk,
+                           nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
                            bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                            bf, bt, bdis, bacc, bovl,
                            est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)

@@ -114,7 +114,7 @@ def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
     """The arguments of kernels.advance, in its order."""
     return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
             s.whist, s.wtouch, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
-            s.nstart, s.nj, s.hist, s.pf, s.pt, s.trs, s.trk, s.old_start, s.old_j, s.old_hist,
+            s.nstart, s.nj, s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.old_start, s.old_j, s.old_hist,
             s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
             s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
             s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
@@ -212,11 +212,13 @@ class Simulation:
             self.step += done
             if st == K.OK:
                 return done_total
-            if st in (K.LIST_FULL, K.CAND_FULL):
+            if st in (K.LIST_FULL, K.CAND_FULL, K.CROSS_FULL):
                 if st == K.LIST_FULL:
                     s.grow_pairs(int(self.ip[9]))
-                else:
+                elif st == K.CAND_FULL:
                     s.grow_cands(int(self.ip[9]))
+                else:
+                    s.grow_cross(int(self.ip[9]))
                 resume = 2 if resume == 2 else 1
                 self.ip[8] = 1
                 continue

@@ -46,6 +46,9 @@ class State:
         self.order = np.zeros(n, np.int64)
         self.counts = np.zeros(n, np.int64)
         self.tmp = np.zeros((n, 3), f)
+        # column sums of the pair pass (the reactions on j of the rows before it)
+        self.colf = np.zeros((n, 3), f)
+        self.colt = np.zeros((n if tangent else 1, 3), f)
         self.itmp = np.zeros(n, np.int64)
         self.mark = np.full(n, -1, np.int64)
         # pair list
@@ -53,6 +56,7 @@ class State:
         self.trs = np.zeros(n + 1, np.int64)
         self.old_start = np.zeros(n + 1, np.int64)
         self._alloc_pairs(pair_cap if pair_cap is not None else max(16, 5 * n))
+        self._alloc_cross(max(64, self.pair_cap // 16))  # grows on demand (CROSS_FULL)
         # bodies
         self.bpos = np.zeros((nb, 3), f)
         self.bvel = np.zeros((nb, 3), f)
@@ -85,10 +89,19 @@ class State:
         self.nj = np.zeros(cap, np.int32)
         self.trk = np.zeros(cap, np.int32)
         self.old_j = np.zeros(cap, np.int32)
-        self.pf = np.zeros((cap, 3))
         self.hist = np.zeros((cap if t else 1, 3))
         self.old_hist = np.zeros((cap if t else 1, 3))
-        self.pt = np.zeros((cap if t else 1, 3))
+
+    def _alloc_cross(self, cap: int):
+        # the threaded pair pass's cross pairs (kernels.pair_forces): their slots, pair and row
+        self.cross_cap = cap
+        self.xc = np.zeros((cap, 11))
+        self.xk = np.zeros(cap, np.int32)
+        self.xr = np.zeros(cap, np.int32)
+
+    def grow_cross(self, need: int):
+        """Enlarge the cross-pair slots (rebuilt with the lists: nothing to keep)."""
+        self._alloc_cross(int(need * 1.3) + 64)
 
     def grow_pairs(self, need: int):
         """Enlarge the pair arrays, keeping the live list (history included)."""

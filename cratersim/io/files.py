@@ -241,7 +241,12 @@ def _load_state(g, deck):
     st.bstart[...] = g["bstart"][...]
     st.bcand[:ncand] = g["bcand"][...]
     from .. import kernels as K
-    K._transpose(st.nstart, st.nj, n, st.trs, st.trk)
+    # the threaded pair pass's cross slots, from the saved list (as a rebuild makes them)
+    while True:
+        need = K._cross_slots(st.nstart, st.nj, n, st.trs, st.trk, st.xk, st.xr)
+        if need <= st.cross_cap:
+            break
+        st.grow_cross(int(need))
     sim.state = st
     sim.step = int(g.attrs["step"])
     sim.step0 = int(g.attrs["step0"])

@@ -52,3 +52,21 @@ def test_threading_layer_is_not_tbb_by_default():
         pytest.skip("the user chose a threading layer")
     _run(numba.config.NUMBA_NUM_THREADS, nsteps=4)
     assert numba.threading_layer() in ("omp", "workqueue")
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
+def test_cross_pair_slots_grow_on_demand(monkeypatch):
+    """The threaded pair pass keeps the pairs that cross a row block in slots that grow when a
+    rebuild needs more (kernels.CROSS_FULL): a run that starts with one slot ends bitwise where
+    a run with room to spare does."""
+    from cratersim.state import State
+    orig = State._alloc_cross
+    monkeypatch.setattr(State, "_alloc_cross",
+                        lambda self, cap: orig(self, cap if hasattr(self, "xc") else 1))
+    small, e_small = _run(2)
+    monkeypatch.undo()
+    ref, e_ref = _run(2)
+    assert small.state.cross_cap > 1 and int(small.state.trs[small.state.n]) > 1
+    for name in ("pos", "vel", "omg"):
+        assert np.array_equal(small.by_id(name), ref.by_id(name)), name
+    assert e_small["total"] == e_ref["total"]
