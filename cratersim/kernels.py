@@ -573,26 +573,30 @@ def _pair(k, j, row, mti, pos, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr,
     return True, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over
 
 
-@njit(inline="always", **JITF)
-def _cross_pair(s, xk, xr, xc, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, est, ktr, alph, mu, dt, tangent):
-    """Phase 1 of the threaded pair pass: cross pair slot s into xc[s]."""
-    k = xk[s]
-    i = xr[s]
-    touch, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over = _pair(
-        k, nj[k], _row(i, pos, vel, omg, dv, dw, rad, mass, tangent), mat[i], pos, vel, omg, dv, dw, rad, mass,
-        mat, hist, est, ktr, alph, mu, dt, tangent)
-    xc[s, 10] = r_over if touch else -1.0
-    if touch:
-        xc[s, 0] = fx
-        xc[s, 1] = fy
-        xc[s, 2] = fz
-        xc[s, 3] = cx
-        xc[s, 4] = cy
-        xc[s, 5] = cz
-        xc[s, 6] = ci
-        xc[s, 7] = cj
-        xc[s, 8] = dsn
-        xc[s, 9] = dst
+@njit(parallel=True, **JITF)
+def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, est, ktr, alph, mu, dt, tangent):
+    """Phase 1 of the threaded pair pass (pair_forces): every cross pair into its slot of xc,
+    in parallel over the slots.  A kernel of its own, so that a cold start compiles it beside
+    pair_forces (cratersim/precompile.py)."""
+    n = pos.shape[0]
+    for s in prange(trs[n]):
+        k = xk[s]
+        i = xr[s]
+        touch, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over = _pair(
+            k, nj[k], _row(i, pos, vel, omg, dv, dw, rad, mass, tangent), mat[i], pos, vel, omg, dv, dw, rad,
+            mass, mat, hist, est, ktr, alph, mu, dt, tangent)
+        xc[s, 10] = r_over if touch else -1.0
+        if touch:
+            xc[s, 0] = fx
+            xc[s, 1] = fy
+            xc[s, 2] = fz
+            xc[s, 3] = cx
+            xc[s, 4] = cy
+            xc[s, 5] = cz
+            xc[s, 6] = ci
+            xc[s, 7] = cj
+            xc[s, 8] = dsn
+            xc[s, 9] = dst
 
 
 @njit(parallel=True, **JITF)
@@ -604,8 +608,8 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     direct (one thread): the rows run in order and j's reaction goes straight into its column
     sum colf/colt[j], complete when row j is reached (every row < j is done).
     Otherwise the rows are cut into nblocks(n) blocks run in parallel, each in order.  Phase 1
-    evaluates the cross pairs (j in a later block) into their slots xc (in parallel over the
-    slots); phase 2 starts each column sum from its cross slots (rows of earlier blocks, in row
+    (cross_forces, called first) evaluates the cross pairs (j in a later block) into their
+    slots xc, in parallel over the slots; phase 2 (here) starts each column sum from its cross slots (rows of earlier blocks, in row
     order), then runs the block's rows as the direct mode does, reading cross pairs back from
     their slots.  Every column and row sum thus adds the same terms in the same order as the
     direct mode: results are bitwise the same on any number of threads.
@@ -616,10 +620,6 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     """
     n = pos.shape[0]
     nb = 1 if direct else nblocks(n)
-    if not direct:
-        for s in prange(trs[n]):
-            _cross_pair(s, xk, xr, xc, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, est, ktr, alph, mu, dt,
-                        tangent)
     for blk in prange(nb):
         lo = blk * n // nb
         hi = (blk + 1) * n // nb
@@ -999,8 +999,12 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     g = fp_[1] if ip[4] != 0 else 0.0
     n = pos.shape[0]
     # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
+    direct = (ip[6] & 2) != 0
+    if not direct:
+        cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, est, ktr, alph, mu, dt,
+                     tangent)
     pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, (ip[6] & 2) != 0)
+                colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
     if ip[5] != 0:
         omax = wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
                            estw, ktrw, alphw, muw, dt, tangent)

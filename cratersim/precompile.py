@@ -19,7 +19,7 @@ import sys
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean"}
 # compiled by the helper, in this order; this process compiles compute_forces meanwhile
-HELPER_KERNELS = ("rebuild", "integrate", "_kick_bodies", "_max_of", "elastic_energy")
+HELPER_KERNELS = ("cross_forces", "rebuild", "integrate", "_kick_bodies", "_max_of", "elastic_energy")
 MAIN_KERNELS = ("compute_forces",)
 
 
