@@ -1,6 +1,6 @@
 """Where a step's time goes: each kernel of the step timed alone on the peers' settled 25k bed,
 on 1 and 2 threads (best of 5 x 20 calls; the kernels run with dt = 0, so the state does not
-move).  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
+move).  With 2 threads the pair pass is cross (the pairs across row blocks) + pairs.  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
 20 steps.
 
     python bench/phases.py
@@ -24,6 +24,9 @@ for thr in (1, 2):
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
                       s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.acc, s.ovl, t.est, t.ktr, t.alph,
                       t.mu, 0.0, True, g, False, direct)
+    def cross():
+        K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc,
+                       t.est, t.ktr, t.alph, t.mu, 0.0, True)
     def walls():
         K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.wtouch, s.fdw, s.tdw,
                       s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
@@ -36,7 +39,9 @@ for thr in (1, 2):
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}
-    for name, f in (("pairs", pairs), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
+    for name, f in (("cross", cross), ("pairs", pairs), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
+        if name == "cross" and direct:
+            continue  # one thread: no cross pairs (the rows run in order)
         f()
         best = 1e9
         for _ in range(5):
