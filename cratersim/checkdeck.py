@@ -2,8 +2,9 @@
 from __future__ import annotations
 
 #: particle-steps/s measured by bench/bed_throughput.py (25k and 100k grain settled beds,
-#: 2 threads, 2-core development machine, 2026-12-13): the basis of the run-time prediction
-RATE_2_THREADS = 1.2e7
+#: 2 threads, 2-core development machine, 2026-12-15: 1.23e7 and 1.31e7): the basis of the
+#: run-time prediction
+RATE_2_THREADS = 1.25e7
 RATE_2_THREADS_FRICTIONLESS = 3.0e7
 
 
