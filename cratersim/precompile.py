@@ -1,7 +1,8 @@
-"""Cold start on two cores: with an empty kernel cache, a helper process compiles the list
-rebuild and the integrator while this process compiles the force kernels, then the time loop
-is compiled from the cached parts.  Numba compiles on one core; this halves the wait of the
-first run after an install or a change of the kernels (about 25 s -> 16 s on 2 cores).
+"""Cold start on two cores: with an empty kernel cache, a helper process compiles the cross
+pairs' kernel, the list rebuild and the integrator while this process compiles the force and
+energy kernels, then the time loop is compiled from the cached parts.  Numba compiles on one
+core; this cuts the wait of the first run after an install or a change of the kernels (the
+25k bed's kernels: 36 s serial, about 18 s on 2 cores, measured 2026-12-15 on a loaded host).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
@@ -18,9 +19,9 @@ import sys
 
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean"}
-# compiled by the helper, in this order; this process compiles compute_forces meanwhile
-HELPER_KERNELS = ("cross_forces", "rebuild", "integrate", "_kick_bodies", "_max_of", "elastic_energy")
-MAIN_KERNELS = ("compute_forces",)
+# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile
+HELPER_KERNELS = ("cross_forces", "rebuild", "integrate", "_kick_bodies", "_max_of")
+MAIN_KERNELS = ("compute_forces", "elastic_energy")
 
 
 def _signature(fn, arrays: dict):
@@ -70,9 +71,13 @@ def warm_start(args) -> bool:
     import numpy as np
     arrays = _arrays(args)
     tiny = {k: np.zeros((1,) * v.ndim, v.dtype) for k, v in arrays.items()}
+    # the helper imports this very copy of cratersim (a checkout on sys.path, not another install)
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     try:
         helper = subprocess.Popen([sys.executable, "-c", "from cratersim.precompile import _child; _child()"],
-                                  stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                  stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  env=env)
         helper.stdin.write(pickle.dumps(tiny))
         helper.stdin.close()
     except OSError:
