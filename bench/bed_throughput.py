@@ -67,7 +67,9 @@ def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7):
     }, "bench")
 
 
-def build(bed, tile, **kw):
+def build(bed, tile, projectile=False, **kw):
+    """The bed as a primed Simulation.  projectile: a 3 mm quartz sphere resting on the surface
+    in the middle of the box (the large-body path: candidate lists and body contacts)."""
     from cratersim.scene import make_simulation
     (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
     Lx, Ly = x1 - x0, y1 - y0
@@ -81,7 +83,16 @@ def build(bed, tile, **kw):
     rad = np.concatenate(R)
     L = (tile * Lx, tile * Ly, max(0.02, float(pos[:, 2].max()) * 1.5))
     deck = make_deck(L, **kw)
-    sim = make_simulation(deck, pos, rad, grid_top=L[2])
+    bodies = None
+    if projectile:
+        rb = 3e-3
+        mid = np.array([L[0] / 2, L[1] / 2])
+        d = np.linalg.norm(pos[:, :2] - mid, axis=1)
+        near = d < rb + rad
+        # the height at which the sphere just touches the highest grain under it
+        zb = float(np.max(pos[near, 2] + np.sqrt((rb + rad[near]) ** 2 - d[near] ** 2)))
+        bodies = [dict(pos=(mid[0], mid[1], zb), vel=(0.0, 0.0, 0.0), radius=rb, material=0)]
+    sim = make_simulation(deck, pos, rad, grid_top=L[2], bodies=bodies)
     sim.set_dt(deck.time.dt)
     sim.prime()
     return sim
@@ -114,7 +125,8 @@ def main(argv=None):
         return sizes(bed, [int(t) for t in args.sizes.split(",")], args)
     maxthreads = numba.config.NUMBA_NUM_THREADS
     configs = [("full model", dict()), ("no friction/rotation (mu=0)", dict(friction=False)),
-               ("no gravity", dict(gravity=False)), ("no walls", dict(walls=False))]
+               ("no gravity", dict(gravity=False)), ("no walls", dict(walls=False)),
+               ("with a projectile (3 mm, resting)", dict(projectile=True))]
     sims = {}
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     for name, kw in configs:
@@ -146,7 +158,8 @@ def main(argv=None):
                    f"{med[(name, threads[-1])] / med[('full model', threads[-1])]:.2f}x", f"{c:.2f}")
     con.print(tb)
     con.print("(a configuration that loses contacts, e.g. a bed freed of its walls relaxing, is cheaper "
-              "for that reason too: compare the contacts column)")
+              "for that reason too: compare the contacts column; the projectile row is the cost of the "
+              "large-body path, candidate lists and body contacts, that a deposit leaves out)")
     if len(threads) > 1:
         con.print(f"thread scaling, full model: {threads[-1]} threads / 1 thread = "
                   f"{med[('full model', threads[-1])] / med[('full model', 1)]:.2f}x")
