@@ -358,7 +358,7 @@ def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
 
 @njit(**JIT)
 def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
-            nstart, nj, hist, trs, trk, xk, xr, old_start, old_j, old_hist,
+            nstart, nj, hist, trs, trk, xk, xr,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
             fp_, ip):
@@ -397,17 +397,29 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         if ncand > bcand.shape[0]:
             ip[9] = ncand
             return CAND_FULL
-    # keep the old lists (in the current indexing) for the history transfer
-    for i in range(n + 1):
-        old_start[i] = nstart[i]
-    npair_old = nstart[n]
-    for k in range(npair_old):
-        old_j[k] = nj[k]
+    # keep the pairs that carry a history (in the current indexing) for the transfer: a compact
+    # copy made here (serial code) and dropped after, instead of a second pair-sized list kept
+    # for the whole run (only touching pairs have a history: the pair pass clears the others)
+    m = 0
     if tangent:
-        for k in range(npair_old):
-            old_hist[k, 0] = hist[k, 0]
-            old_hist[k, 1] = hist[k, 1]
-            old_hist[k, 2] = hist[k, 2]
+        for k in range(nstart[n]):
+            if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                m += 1
+    old_start = np.empty(n + 1, np.int64)
+    old_j = np.empty(max(m, 1), np.int32)
+    old_hist = np.empty((max(m, 1), 3))
+    w = 0
+    for i in range(n):
+        old_start[i] = w
+        if tangent:
+            for k in range(nstart[i], nstart[i + 1]):
+                if hist[k, 0] != 0.0 or hist[k, 1] != 0.0 or hist[k, 2] != 0.0:
+                    old_j[w] = nj[k]
+                    old_hist[w, 0] = hist[k, 0]
+                    old_hist[w, 1] = hist[k, 1]
+                    old_hist[w, 2] = hist[k, 2]
+                    w += 1
+    old_start[n] = w
     nbo = bstart[nb] if nb > 0 else 0
     if nb > 0:
         for b in range(nb + 1):
@@ -1052,7 +1064,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
 def advance(nsteps, resume,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, fdw, tdw, acc, ovl, disp2,
             dv, dw,
-            nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, old_start, old_j, old_hist,
+            nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
             bstart, bcand, bhist, bf, bt, bdis, bacc, bovl, bold_start, bold_cand, bold_hist, mark,
@@ -1073,7 +1085,7 @@ def advance(nsteps, resume,
         # priming: lists and the forces of the initial state, with dt = 0 so that no
         # history or dissipation is integrated
         st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
-                     nstart, nj, hist, trs, trk, xk, xr, old_start, old_j, old_hist,
+                     nstart, nj, hist, trs, trk, xk, xr,
                      cellid, cell_start, order, counts, tmp, itmp,
                      bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
                      fp_, ip)
@@ -1133,7 +1145,7 @@ def advance(nsteps, resume,
                 need = True
         if need:
             st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
-                         nstart, nj, hist, trs, trk, xk, xr, old_start, old_j, old_hist,
+                         nstart, nj, hist, trs, trk, xk, xr,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
                          fp_, ip)

@@ -54,7 +54,6 @@ class State:
         # pair list
         self.nstart = np.zeros(n + 1, np.int64)
         self.trs = np.zeros(n + 1, np.int64)
-        self.old_start = np.zeros(n + 1, np.int64)
         self._alloc_pairs(pair_cap if pair_cap is not None else max(16, 5 * n))
         self._alloc_cross(max(64, self.pair_cap // 16))  # grows on demand (CROSS_FULL)
         # bodies
@@ -88,9 +87,7 @@ class State:
         # pair-sized index arrays are int32 (a list of up to 2^31 pairs): 12 bytes a pair less
         self.nj = np.zeros(cap, np.int32)
         self.trk = np.zeros(cap, np.int32)
-        self.old_j = np.zeros(cap, np.int32)
         self.hist = np.zeros((cap if t else 1, 3))
-        self.old_hist = np.zeros((cap if t else 1, 3))
 
     def _alloc_cross(self, cap: int):
         # the threaded pair pass's cross pairs (kernels.pair_forces): their slots, pair and row
@@ -106,7 +103,7 @@ class State:
     def grow_pairs(self, need: int):
         """Enlarge the pair arrays, keeping the live list (history included)."""
         npair = int(self.nstart[self.n])
-        keep = {k: getattr(self, k)[:npair].copy() for k in ("nj", "hist", "old_j", "trk")}
+        keep = {k: getattr(self, k)[:npair].copy() for k in ("nj", "hist", "trk")}
         self._alloc_pairs(int(need * 1.3) + 64)
         for k, v in keep.items():
             if getattr(self, k).shape[0] >= v.shape[0]:

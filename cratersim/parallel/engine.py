@@ -146,7 +146,7 @@ def relist(st: State, fp, ip, table, btable):
     while True:
         s = K.rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
                       st.pid, st.own, st.xref, st.whist, st.wtouch, st.acc, st.dv, st.dw,
-                      st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr, st.old_start, st.old_j, st.old_hist,
+                      st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr,
                       st.cellid, st.cell_start, st.order, st.counts, st.tmp, st.itmp,
                       st.bpos, st.brad, st.bstart, st.bcand, st.bhist, st.bold_start, st.bold_cand,
                       st.bold_hist, st.mark, fp, ip)
