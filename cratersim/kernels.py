@@ -373,8 +373,8 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     tangent = ip[3] != 0
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
-    counting = n >= 0
-    scan_pairs(not counting, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
+    fill = n >= 0  # True
+    scan_pairs(not fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
     total = 0
     for a in range(n):
         total += counts[a]
@@ -457,7 +457,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     nstart[0] = 0
     for a in range(n):
         nstart[a + 1] = nstart[a] + counts[a]
-    scan_pairs(counting, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
+    scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
     if tangent:
         _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
     ncross = _cross_slots(nstart, nj, n, trs, trk, xk, xr)

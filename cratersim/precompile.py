@@ -6,8 +6,8 @@ core; this cuts the wait of the first run after an install or a change of the ke
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
-skipped when the cache is warm, under an MPI launcher, on one core, with JIT or caching off,
-or with CRATERSIM_PRECOMPILE=0; any failure of the helper just means a serial compile.
+skipped when the cache is warm, under an MPI launcher, on one core, with NUMBA_DISABLE_JIT, or
+with CRATERSIM_PRECOMPILE=0; any failure of the helper just means a serial compile.
 """
 from __future__ import annotations
 

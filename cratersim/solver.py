@@ -110,6 +110,15 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
     return StepLimits(tR, tc, v_max, s * tc / 5, f"Hertz contact time at {v_max:.3g} m/s", s)
 
 
+#: kernel statuses that ask for larger arrays, and the State method that makes room
+CAPACITY = {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross"}
+
+
+def grow_for(s: State, status: int, need: int):
+    """Enlarge what a LIST_FULL / CAND_FULL / CROSS_FULL status ran out of (need: ip[9])."""
+    getattr(s, CAPACITY[status])(int(need))
+
+
 def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
     """The arguments of kernels.advance, in its order."""
     return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
@@ -212,13 +221,8 @@ class Simulation:
             self.step += done
             if st == K.OK:
                 return done_total
-            if st in (K.LIST_FULL, K.CAND_FULL, K.CROSS_FULL):
-                if st == K.LIST_FULL:
-                    s.grow_pairs(int(self.ip[9]))
-                elif st == K.CAND_FULL:
-                    s.grow_cands(int(self.ip[9]))
-                else:
-                    s.grow_cross(int(self.ip[9]))
+            if st in CAPACITY:
+                grow_for(s, st, self.ip[9])
                 resume = 2 if resume == 2 else 1
                 self.ip[8] = 1
                 continue

@@ -35,7 +35,7 @@ from numba import njit
 
 from .. import kernels as K
 from ..errors import StabilityError
-from ..solver import kernel_args
+from ..solver import grow_for, kernel_args
 from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
 from .decomp import Decomposition
 
@@ -152,12 +152,7 @@ def relist(st: State, fp, ip, table, btable):
                       st.bold_hist, st.mark, fp, ip)
         if s == K.OK:
             break
-        if s == K.LIST_FULL:
-            st.grow_pairs(int(ip[9]))
-        elif s == K.CAND_FULL:
-            st.grow_cands(int(ip[9]))
-        else:
-            st.grow_cross(int(ip[9]))
+        grow_for(st, s, ip[9])
         st.nstart[:] = 0
         st.bstart[:] = 0
     fill_histories(st, table, btable)

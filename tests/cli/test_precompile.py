@@ -22,7 +22,7 @@ sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
 sim.advance(20)
 hits = lambda f: sum(f.stats.cache_hits.values())
 misses = lambda f: sum(f.stats.cache_misses.values())
-print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.compute_forces), precompile._cold())
+print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.compute_forces), precompile._cold(), hits(K.advance))
 """
 
 
@@ -35,12 +35,13 @@ def _run(cache, **env):
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="the helper runs on a second core")
 def test_cold_cache_compiles_on_two_processes_then_is_warm(tmp_path):
-    cold, rebuild_hits, rebuild_misses, forces_misses, cold_after = _run(tmp_path / "cache")
+    cold, rebuild_hits, rebuild_misses, forces_misses, cold_after, _ = _run(tmp_path / "cache")
     assert cold == "True" and cold_after == "False"
     # the helper compiled rebuild (this process loaded it from the cache), this process
     # compiled the force kernels
     assert int(rebuild_hits) >= 1 and int(rebuild_misses) == 0
     assert int(forces_misses) >= 1
     # the second run finds everything cached and starts no helper
-    cold, rebuild_hits, _, forces_misses, _ = _run(tmp_path / "cache")
+    cold, rebuild_hits, _, forces_misses, _, advance_hits = _run(tmp_path / "cache")
     assert cold == "False" and int(forces_misses) == 0
+    assert int(advance_hits) >= 1  # the time loop came from the cache
