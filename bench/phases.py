@@ -28,14 +28,14 @@ for thr in (1, 2):
         K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc,
                        t.est, t.ktr, t.alph, t.mu, 0.0, True)
     def walls():
-        K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.whist, s.wtouch, s.fdw, s.tdw,
-                      s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
+        K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.wnum, s.wgrain, s.whist, s.fdw,
+                      s.tdw, s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
     def kd():
         K.integrate(K.KICK_DRIFT, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
-                    True, s.wtouch, s.fdw, s.tdw, s.acc, s.disp2)
+                    True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
     def kk():
         K.integrate(K.KICK, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
-                    True, s.wtouch, s.fdw, s.tdw, s.acc, s.disp2)
+                    True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}

@@ -60,6 +60,7 @@ CAND_FULL = 2
 BAD_VALUE = 3
 OVERLAP = 4
 CROSS_FULL = 5
+WALL_FULL = 6
 
 # wall planes: index -> (axis, side) ; side 0: plane at 0 with normal +axis; side 1: plane at L, normal -axis
 
@@ -356,15 +357,23 @@ def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
     return trs[n]
 
 
+@njit(inline="always", **JIT)
+def _near_wall(x, y, z, reach, mask, Lx, Ly, Lz):
+    """Whether a point lies within reach of an enabled wall plane (mask: bit w for wall w)."""
+    return (((mask & 1) != 0 and x < reach) or ((mask & 2) != 0 and Lx - x < reach)
+            or ((mask & 4) != 0 and y < reach) or ((mask & 8) != 0 and Ly - y < reach)
+            or ((mask & 16) != 0 and z < reach) or ((mask & 32) != 0 and Lz - z < reach))
+
+
 @njit(**JIT)
-def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
+def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
             nstart, nj, hist, trs, trk, xk, xr,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
             fp_, ip):
     """Sort by cell, rebuild the pair list and body candidate lists, carry all history.
 
-    Returns OK, LIST_FULL or CAND_FULL (then nothing but the counts was touched), or CROSS_FULL
+    Returns OK, LIST_FULL, CAND_FULL or WALL_FULL (then nothing but the counts was touched), or CROSS_FULL
     (the state is sorted and listed, but the cross slots need more room: rebuild again).
     own[i] = 0 marks a ghost (a copy of another MPI rank's grain): ghosts are never body
     candidates, so that each grain-body contact is counted on the rank that owns the grain.
@@ -397,6 +406,21 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         if ncand > bcand.shape[0]:
             ip[9] = ncand
             return CAND_FULL
+    # wall slots: grains within r + skin of a wall (a grain moves less than skin / 2 before the
+    # next build)
+    mask = ip[5]
+    reach = fp_[2]
+    Lx, Ly, Lz = fp_[7], fp_[8], fp_[9]
+    nwc = 0
+    for i in range(n):
+        if _near_wall(pos[i, 0], pos[i, 1], pos[i, 2], rad[i] + reach, mask, Lx, Ly, Lz):
+            nwc += 1
+    if nwc > wgrain.shape[0]:
+        ip[9] = nwc
+        return WALL_FULL
+    nwo = wnum[0]
+    old_wg = wgrain[:nwo].copy()
+    old_wh = whist[:nwo].copy() if tangent else whist[:1].copy()
     # keep the pairs that carry a history (in the current indexing) for the transfer: a compact
     # copy made here (serial code) and dropped after, instead of a second pair-sized list kept
     # for the whole run (only touching pairs have a history: the pair pass clears the others)
@@ -441,7 +465,6 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         _permute_vec(dw, order, tmp)
         _permute_vec(omg, order, tmp)
         _permute_vec(trq, order, tmp)
-        _permute_vec(whist.reshape((n, 3 * whist.shape[1])), order, tmp)  # one compiled layout
     _permute_sca(rad, order, tmp)
     _permute_sca(mass, order, tmp)
     _permute_sca(invm, order, tmp)
@@ -492,11 +515,28 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
                         bhist[k, 2] = 0.0
                 for q in range(bold_start[b], bold_start[b + 1]):
                     mark[bold_cand[q]] = -1
+    # wall slots in the new indexing, with their history (mark: old grain -> old slot)
+    for q in range(nwo):
+        mark[old_wg[q]] = q
+    w = 0
+    for a in range(n):
+        wslot[a] = -1
+        if _near_wall(pos[a, 0], pos[a, 1], pos[a, 2], rad[a] + reach, mask, Lx, Ly, Lz):
+            wslot[a] = w
+            wgrain[w] = a
+            q = mark[order[a]]
+            if tangent:
+                for ww in range(6):
+                    for d in range(3):
+                        whist[w, ww, d] = old_wh[q, ww, d] if q >= 0 else 0.0
+            w += 1
+    wnum[0] = w
+    for q in range(nwo):
+        mark[old_wg[q]] = -1
     for i in range(n):
         xref[i, 0] = pos[i, 0]
         xref[i, 1] = pos[i, 1]
         xref[i, 2] = pos[i, 2]
-        wtouch[i] = 1  # the wall rows were permuted: the next wall pass visits every grain
     ip[7] += 1
     if ncross > xk.shape[0]:
         # the lists are complete, the cross slots are not: grow them, then rebuild again
@@ -731,51 +771,29 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
 
 
 @njit(parallel=True, **JITF)
-def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
+def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
                 estw, ktrw, alphw, muw, dt, tangent):
-    """Grain-wall contacts; returns the largest ovl[i] of all grains (pairs and walls).
-    wtouch[i] = 0 says that grain i touched no wall in the previous
-    pass, so that its wall history and fdw/tdw rows are zero already: a grain that touches no
-    wall now either is skipped (no memory traffic but pos and rad) or has its rows cleared once.
-    """
-    n = pos.shape[0]
+    """Grain-wall contacts of the grains that have a wall slot (within reach of a wall at the
+    last list build: no other grain can touch one before the next build)."""
     mask = ip[5]
     Lx, Ly, Lz = fp_[7], fp_[8], fp_[9]
-    # the planes' reach as bounds on the coordinates: a grain touches no wall when every
-    # coordinate lies within [lo + r, hi - r] (a plane that is off lies at infinity)
-    inf = np.inf
-    lox = 0.0 if mask & 1 else -inf
-    hix = Lx if mask & 2 else inf
-    loy = 0.0 if mask & 4 else -inf
-    hiy = Ly if mask & 8 else inf
-    loz = 0.0 if mask & 16 else -inf
-    hiz = Lz if mask & 32 else inf
-    omax = 0.0
-    for i in prange(n):
+    for s in prange(wnum[0]):
+        i = wgrain[s]
         ri = rad[i]
-        x = pos[i, 0]
-        y = pos[i, 1]
-        z = pos[i, 2]
-        touch = ((x - lox < ri) | (hix - x < ri) | (y - loy < ri) | (hiy - y < ri)
-                 | (z - loz < ri) | (hiz - z < ri))
-        if not touch and wtouch[i] == 0:
-            omax = max(omax, ovl[i])
-            continue
-        wtouch[i] = 1 if touch else 0
         mi = mass[i]
         m = mat[i]
         hrow = whist[0]
         if tangent:
-            hrow = whist[i]
+            hrow = whist[s]
         # the wall force less its elastic normal part, and its torque: their work is booked
         # after the kick, with the full-step velocity (stable for strong wall dashpots)
-        fdw[i, 0] = 0.0
-        fdw[i, 1] = 0.0
-        fdw[i, 2] = 0.0
+        fdw[s, 0] = 0.0
+        fdw[s, 1] = 0.0
+        fdw[s, 2] = 0.0
         if tangent:
-            tdw[i, 0] = 0.0
-            tdw[i, 1] = 0.0
-            tdw[i, 2] = 0.0
+            tdw[s, 0] = 0.0
+            tdw[s, 1] = 0.0
+            tdw[s, 2] = 0.0
         for w in range(6):
             if (mask >> w) & 1 == 0:
                 continue
@@ -789,9 +807,9 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
             dn = ri - gap
             if dn <= 0.0:
                 if tangent:
-                    whist[i, w, 0] = 0.0
-                    whist[i, w, 1] = 0.0
-                    whist[i, w, 2] = 0.0
+                    whist[s, w, 0] = 0.0
+                    whist[s, w, 1] = 0.0
+                    whist[s, w, 2] = 0.0
                 continue
             if dn / ri > ovl[i]:
                 ovl[i] = dn / ri
@@ -833,9 +851,9 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
             frc[i, 1] += fy
             frc[i, 2] += fz
             fel = 4.0 / 3.0 * estw[m] * math.sqrt(ri * dn) * dn
-            fdw[i, 0] += fx + fel * nx
-            fdw[i, 1] += fy + fel * ny
-            fdw[i, 2] += fz + fel * nz
+            fdw[s, 0] += fx + fel * nx
+            fdw[s, 1] += fy + fel * ny
+            fdw[s, 2] += fz + fel * nz
             if tangent:
                 tx_ = ci * (ny * gz - nz * gy)
                 ty_ = ci * (nz * gx - nx * gz)
@@ -843,11 +861,9 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, 
                 trq[i, 0] += tx_
                 trq[i, 1] += ty_
                 trq[i, 2] += tz_
-                tdw[i, 0] += tx_
-                tdw[i, 1] += ty_
-                tdw[i, 2] += tz_
-        omax = max(omax, ovl[i])
-    return omax
+                tdw[s, 0] += tx_
+                tdw[s, 1] += ty_
+                tdw[s, 2] += tz_
 
 
 @njit(**JITF)
@@ -936,7 +952,7 @@ KICK = 2         # the closing half kick alone
 
 
 @njit(parallel=True, **JIT)
-def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch, fdw, tdw, acc,
+def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw, acc,
               disp2):
     """Velocity Verlet's grain updates, one pass over the grains (one kernel for the three modes
     keeps the compile time down).  The closing kick also books the work of the walls'
@@ -958,10 +974,11 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
                 omg[i, 0] += b * trq[i, 0]
                 omg[i, 1] += b * trq[i, 1]
                 omg[i, 2] += b * trq[i, 2]
-            if walls and wtouch[i] != 0:
-                p = fdw[i, 0] * vel[i, 0] + fdw[i, 1] * vel[i, 1] + fdw[i, 2] * vel[i, 2]
+            ws = wslot[i] if walls else -1
+            if ws >= 0:
+                p = fdw[ws, 0] * vel[i, 0] + fdw[ws, 1] * vel[i, 1] + fdw[ws, 2] * vel[i, 2]
                 if tangent:
-                    p += tdw[i, 0] * omg[i, 0] + tdw[i, 1] * omg[i, 1] + tdw[i, 2] * omg[i, 2]
+                    p += tdw[ws, 0] * omg[i, 0] + tdw[ws, 1] * omg[i, 1] + tdw[ws, 2] * omg[i, 2]
                 acc[i, 2] -= p * dt
         if mode != KICK:
             dv[i, 0] = a * frc[i, 0]
@@ -1001,7 +1018,7 @@ def _max_of(a):
 
 
 @njit(**JIT)
-def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
+def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
                    nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
                    bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
@@ -1018,10 +1035,9 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
     pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
                 colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
     if ip[5] != 0:
-        omax = wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, whist, wtouch, fdw, tdw, ovl, fp_, ip,
-                           estw, ktrw, alphw, muw, dt, tangent)
-    else:
-        omax = _max_of(ovl)
+        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
+                    estw, ktrw, alphw, muw, dt, tangent)
+    omax = _max_of(ovl)
     nb = bpos.shape[0]
     if nb > 0:
         body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
@@ -1062,7 +1078,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, 
 
 @njit(**JIT)
 def advance(nsteps, resume,
-            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, fdw, tdw, acc, ovl, disp2,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
             cellid, cell_start, order, counts, tmp, itmp,
@@ -1084,7 +1100,7 @@ def advance(nsteps, resume,
     if resume == 2:
         # priming: lists and the forces of the initial state, with dt = 0 so that no
         # history or dissipation is integrated
-        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
+        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
                      nstart, nj, hist, trs, trk, xk, xr,
                      cellid, cell_start, order, counts, tmp, itmp,
                      bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -1098,7 +1114,7 @@ def advance(nsteps, resume,
             for d in range(3):
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
+        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
                        nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
@@ -1110,7 +1126,7 @@ def advance(nsteps, resume,
     while done < nsteps:
         if resume == 0:
             mdisp = integrate(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
-                              xref, dt, tangent, walls, wtouch, fdw, tdw, acc, disp2)
+                              xref, dt, tangent, walls, wslot, fdw, tdw, acc, disp2)
             if owed:
                 _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
             for b in range(nb):
@@ -1144,7 +1160,7 @@ def advance(nsteps, resume,
             if dd > half_skin2:
                 need = True
         if need:
-            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, whist, wtouch, acc, dv, dw,
+            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
                          nstart, nj, hist, trs, trk, xk, xr,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -1157,7 +1173,7 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        m = compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, whist, wtouch, fdw, tdw, acc, ovl,
+        m = compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
                            nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
                            bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                            bf, bt, bdis, bacc, bovl,
@@ -1176,7 +1192,7 @@ def advance(nsteps, resume,
             continue
         # (a mode of plain int type, as in the call above: a literal would compile integrate twice)
         closing = KICK if done > 0 else KICK_DRIFT
-        integrate(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wtouch, fdw, tdw,
+        integrate(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw,
                   acc, disp2)
         _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
         if m > lim or not (m == m):
@@ -1221,7 +1237,7 @@ def first_nonfinite(pos, vel):
 
 
 @njit(**JIT)
-def elastic_energy(pos, rad, mat, nstart, nj, hist, whist, est, ktr, estw, ktrw, fp_, ip,
+def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw, ktrw, fp_, ip,
                    bpos, brad, bmat, bstart, bcand, bhist):
     """Elastic energy: normal (Hertz, all contacts), tangential springs of grain pairs and bodies,
     tangential springs at walls; serial, deterministic."""
@@ -1260,7 +1276,9 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, whist, est, ktr, estw, ktrw,
                 en += 8.0 / 15.0 * e * math.sqrt(rad[i]) * dn ** 2.5
                 if tangent:
                     ks = ktrw[mat[i]] * 4.0 / 3.0 * e * math.sqrt(rad[i] * dn)
-                    etw += 0.5 * ks * (whist[i, w, 0] ** 2 + whist[i, w, 1] ** 2 + whist[i, w, 2] ** 2)
+                    s = wslot[i]
+                    if s >= 0:
+                        etw += 0.5 * ks * (whist[s, w, 0] ** 2 + whist[s, w, 1] ** 2 + whist[s, w, 2] ** 2)
     cb = 0
     for b in range(bpos.shape[0]):
         for k in range(bstart[b], bstart[b + 1]):

@@ -111,18 +111,18 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
 
 
 #: kernel statuses that ask for larger arrays, and the State method that makes room
-CAPACITY = {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross"}
+CAPACITY = {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross", K.WALL_FULL: "grow_walls"}
 
 
 def grow_for(s: State, status: int, need: int):
-    """Enlarge what a LIST_FULL / CAND_FULL / CROSS_FULL status ran out of (need: ip[9])."""
+    """Enlarge what a LIST_FULL / CAND_FULL / CROSS_FULL / WALL_FULL status ran out of (need: ip[9])."""
     getattr(s, CAPACITY[status])(int(need))
 
 
 def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
     """The arguments of kernels.advance, in its order."""
     return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
-            s.whist, s.wtouch, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
+            s.wnum, s.wslot, s.wgrain, s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
             s.nstart, s.nj, s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt,
             s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
             s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
@@ -314,7 +314,7 @@ class Simulation:
 
     def _elastic(self):
         s, t = self.state, self.tables
-        return K.elastic_energy(s.pos, s.rad, s.mat, s.nstart, s.nj, s.hist, s.whist,
+        return K.elastic_energy(s.pos, s.rad, s.mat, s.nstart, s.nj, s.hist, s.wslot, s.whist,
                                 t.est, t.ktr, t.estw, t.ktrw, self.fp, self.ip,
                                 s.bpos, s.brad, s.bmat, s.bstart, s.bcand, s.bhist)
 

@@ -14,7 +14,7 @@ class State:
     """All arrays the kernels touch.  Capacities grow on demand (lists), never inside a kernel."""
 
     def __init__(self, n: int, nb: int, tangent: bool, ncell: int, pair_cap: int | None = None,
-                 cand_cap: int = 256):
+                 cand_cap: int = 256, wall_cap: int | None = None):
         self.n, self.nb, self.tangent = n, nb, tangent
         f = np.float64
         self.pos = np.zeros((n, 3), f)
@@ -31,11 +31,13 @@ class State:
         self.own = np.ones(n, np.int64)  # 0: a ghost copy of another MPI rank's grain
         self.xref = np.zeros((n, 3), f)
         self.acc = np.zeros((n, 3), f)  # dissipated energy: normal, tangential, wall
-        self.whist = np.zeros((n if tangent else 1, 6, 3), f)
-        # 1: grain i may hold wall history (touched a wall in the last wall pass, or unknown)
-        self.wtouch = np.ones(n, np.int8)
-        self.fdw = np.zeros((n, 3), f)  # wall force less its elastic normal part (energy bookkeeping)
-        self.tdw = np.zeros((n if tangent else 1, 3), f)
+        # wall contacts: the grains within reach of a wall at the last list build have a slot
+        # (wslot[i], -1: none; wgrain[s] = the grain of slot s; wnum[0] slots in use), which
+        # holds their wall history and the wall force less its elastic normal part and its
+        # torque (energy bookkeeping); only these grains are visited by the wall pass
+        self.wslot = np.full(n, -1, np.int32)
+        self.wnum = np.zeros(1, np.int64)
+        self._alloc_walls(wall_cap if wall_cap is not None else max(64, n // 8))
         self.ovl = np.zeros(n, f)
         self.disp2 = np.full(n, np.inf)
         self.dv = np.zeros((n, 3), f)  # the last half kick: v_full ~ v_half + dv (dashpots, energy)
@@ -88,6 +90,57 @@ class State:
         self.nj = np.zeros(cap, np.int32)
         self.trk = np.zeros(cap, np.int32)
         self.hist = np.zeros((cap if t else 1, 3))
+
+    def _alloc_walls(self, cap: int):
+        t = self.tangent
+        self.wall_cap = cap
+        self.wgrain = np.zeros(cap, np.int32)
+        self.whist = np.zeros((cap if t else 1, 6, 3))
+        self.fdw = np.zeros((cap, 3))
+        self.tdw = np.zeros((cap if t else 1, 3))
+
+    def grow_walls(self, need: int):
+        """Enlarge the wall slots, keeping those in use (the rebuild that asked transfers them)."""
+        nw = int(self.wnum[0])
+        keep = {k: getattr(self, k)[:nw].copy() for k in ("wgrain", "whist")}
+        self._alloc_walls(int(need * 1.3) + 64)
+        for k, v in keep.items():
+            if getattr(self, k).shape[0] >= v.shape[0]:
+                getattr(self, k)[: v.shape[0]] = v
+
+    def wall_history(self) -> np.ndarray:
+        """The wall history per grain, n x 6 walls x 3 (zero for grains without a slot): a copy,
+        for migration between MPI ranks."""
+        out = np.zeros((self.n, 6, 3))
+        nw = int(self.wnum[0])
+        if self.tangent and nw:
+            out[self.wgrain[:nw]] = self.whist[:nw]
+        return out
+
+    def set_wall_history(self, a: np.ndarray):
+        """Slots for the grains with a nonzero wall history in a (n x 6 x 3).  Only the next list
+        build (which makes a slot for every grain within reach of a wall and carries these
+        histories over) makes the state complete: call it before any force pass."""
+        a = np.asarray(a).reshape(self.n, 6, 3)
+        g = np.flatnonzero(np.any(a != 0.0, axis=(1, 2))) if self.tangent else np.zeros(0, np.int64)
+        if g.shape[0] > self.wall_cap:
+            self._alloc_walls(int(g.shape[0] * 1.3) + 64)
+        self.wslot[:] = -1
+        self.wslot[g] = np.arange(g.shape[0], dtype=np.int32)
+        self.wgrain[: g.shape[0]] = g
+        if self.tangent:
+            self.whist[: g.shape[0]] = a[g]
+        self.wnum[0] = g.shape[0]
+
+    def column(self, k: str) -> np.ndarray:
+        """A per-grain array by name; "whist" is the wall history as a dense copy (wall_history)."""
+        return self.wall_history() if k == "whist" else getattr(self, k)
+
+    def set_column(self, k: str, v: np.ndarray):
+        if k == "whist":
+            self.set_wall_history(v)
+        else:
+            getattr(self, k)[...] = v
 
     def _alloc_cross(self, cap: int):
         # the threaded pair pass's cross pairs (kernels.pair_forces): their slots, pair and row

@@ -169,7 +169,7 @@ class Output:
 
 # ---- checkpoints ------------------------------------------------------------------------
 
-STATE_EXTRA = ("whist", "disp2")
+STATE_EXTRA = ("disp2",)
 
 
 def save_state(g, sim):
@@ -182,6 +182,10 @@ def save_state(g, sim):
     g["nstart"] = s.nstart
     g["nj"] = s.nj[:npair]
     g["hist"] = s.hist[:npair] if s.tangent else s.hist
+    # the wall slots: their grains (state indices) and histories
+    nw = int(s.wnum[0])
+    g["wall_grain"] = s.wgrain[:nw]
+    g["wall_hist"] = s.whist[:nw] if s.tangent else s.whist
     g["bstart"] = s.bstart
     ncand = int(s.bstart[s.nb]) if s.nb else 0
     g["bcand"] = s.bcand[:ncand]
@@ -238,6 +242,21 @@ def _load_state(g, deck):
     if sim.tangent:
         st.hist[:npair] = g["hist"][...]
         st.bhist[:ncand] = g["bhist"][...]
+    if "wall_grain" in g:
+        wg = g["wall_grain"][...]
+        if wg.shape[0] > st.wall_cap:
+            st.grow_walls(wg.shape[0])
+        st.wnum[0] = wg.shape[0]
+        st.wgrain[: wg.shape[0]] = wg
+        st.wslot[:] = -1
+        st.wslot[wg] = np.arange(wg.shape[0], dtype=np.int32)
+        if sim.tangent:
+            st.whist[: wg.shape[0]] = g["wall_hist"][...]
+    else:
+        # a state written before wall slots (dense n x 6 x 3 history): slots for the grains that
+        # hold one, and a list build at the next step to complete them
+        st.set_wall_history(g["whist"][...])
+        sim.ip[8] = 1
     st.bstart[...] = g["bstart"][...]
     st.bcand[:ncand] = g["bcand"][...]
     from .. import kernels as K

@@ -145,7 +145,7 @@ def relist(st: State, fp, ip, table, btable):
     st.bstart[:] = 0
     while True:
         s = K.rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
-                      st.pid, st.own, st.xref, st.whist, st.wtouch, st.acc, st.dv, st.dw,
+                      st.pid, st.own, st.xref, st.wnum, st.wslot, st.wgrain, st.whist, st.acc, st.dv, st.dw,
                       st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr,
                       st.cellid, st.cell_start, st.order, st.counts, st.tmp, st.itmp,
                       st.bpos, st.brad, st.bstart, st.bcand, st.bhist, st.bold_start, st.bold_cand,
@@ -222,13 +222,14 @@ class Engine:
         owner = self.dec.owner(g.pos)
         mine = np.flatnonzero(owner == self.rank)
         mine = mine[np.argsort(g.pid[mine], kind="stable")]
-        parts = [{k: getattr(g, k)[mine] for k in names}]
+        cols = {k: g.column(k) for k in names}  # the wall history as a dense copy
+        parts = [{k: cols[k][mine] for k in names}]
         recv_pids, send_pids = {}, {}
         for r in self.dec.neighbours(self.rank, self.halo):
             gi = np.flatnonzero((owner == r) & self.dec.near(g.pos, self.rank, self.halo))
             gi = gi[np.argsort(g.pid[gi], kind="stable")]
             if gi.shape[0]:
-                parts.append({k: getattr(g, k)[gi] for k in names})
+                parts.append({k: cols[k][gi] for k in names})
                 recv_pids[r] = g.pid[gi]
             si = np.flatnonzero((owner == self.rank) & self.dec.near(g.pos, r, self.halo))
             if si.shape[0]:
@@ -247,9 +248,8 @@ class Engine:
         n = int(sum(p["pid"].shape[0] for p in parts))
         st = State(n, self.nb, self.tangent, self.ncell, pair_cap=pair_cap, cand_cap=cand_cap if self.nb else 1)
         for k in parts[0]:
-            arr = getattr(st, k)
             if n:
-                arr[...] = np.concatenate([p[k] for p in parts])
+                st.set_column(k, np.concatenate([p[k] for p in parts]))
         st.own[:] = 0
         st.own[:nown] = 1
         for k, v in bodies.items():
@@ -361,6 +361,7 @@ class Engine:
         dest = self.dec.owner(s.pos[own_idx])
         T = pair_table(s, True)
         B = body_table(s)
+        cols = {k: s.column(k) for k in names}
         sends = []
         for r in range(self.c.size):
             sel = own_idx[dest == r] if r != self.rank else own_idx[:0]
@@ -368,11 +369,11 @@ class Engine:
                 sends.append(None)
                 continue
             pids = s.pid[sel]
-            sends.append(dict(arrays={k: getattr(s, k)[sel] for k in names}, T=select(T, pids),
+            sends.append(dict(arrays={k: cols[k][sel] for k in names}, T=select(T, pids),
                               B=select_body(B, pids)))
         got = self.c.alltoall(sends)
         keep = own_idx[dest == self.rank]
-        owned = [{k: getattr(s, k)[keep] for k in names}] + [m["arrays"] for m in got if m is not None]
+        owned = [{k: cols[k][keep] for k in names}] + [m["arrays"] for m in got if m is not None]
         arrived = sum(m["arrays"]["pid"].shape[0] for m in got if m is not None)
         self.migrated += arrived
         own = {k: np.concatenate([p[k] for p in owned]) for k in names}
@@ -406,7 +407,7 @@ class Engine:
         s = self.st
         names = self._moving
         own_idx = np.flatnonzero(s.own[: s.n] != 0)
-        mine = dict(arrays={k: getattr(s, k)[own_idx] for k in names}, T=pair_table(s, True), B=body_table(s),
+        mine = dict(arrays={k: s.column(k)[own_idx] for k in names}, T=pair_table(s, True), B=body_table(s),
                     bacc=s.bacc.copy())
         t0 = _time.perf_counter()
         allm = self.c.allgather(mine)
@@ -422,7 +423,7 @@ class Engine:
                 f"migration: this is a cratersim bug; rerun on one rank and report it.")
         o = np.argsort(cat["pid"], kind="stable")
         for k in names:
-            getattr(g, k)[...] = cat[k][o]
+            g.set_column(k, cat[k][o])
         g.own[:] = 1
         for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "bdv", "bdw"):
             getattr(g, k)[...] = getattr(s, k)

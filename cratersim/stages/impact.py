@@ -177,7 +177,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     s.nj[:npair] = bs.nj[:npair]
     if s.tangent and bs.tangent:
         s.hist[:npair] = bs.hist[:npair]
-        s.whist[:] = bs.whist
+        s.set_wall_history(bs.wall_history())  # completed by that first rebuild
     s.xref[:] = bs.xref
     sim.set_dt(ip["limits"].dt)
     _refuse_start(deck, sim)

@@ -70,3 +70,29 @@ def test_cross_pair_slots_grow_on_demand(monkeypatch):
     for name in ("pos", "vel", "omg"):
         assert np.array_equal(small.by_id(name), ref.by_id(name)), name
     assert e_small["total"] == e_ref["total"]
+
+
+def test_wall_slots_grow_on_demand_and_cover_every_wall_contact(monkeypatch):
+    """Only grains with a wall slot (within r + skin of a wall at the last list build) are
+    visited by the wall pass; the slots grow when a rebuild needs more (kernels.WALL_FULL).
+    A run that starts with one slot ends bitwise where a run with room to spare does, and at
+    the end every grain that touches a wall (brute force over all grains) has a slot."""
+    from cratersim.state import State
+    orig = State._alloc_walls
+    monkeypatch.setattr(State, "_alloc_walls",
+                        lambda self, cap: orig(self, cap if hasattr(self, "wgrain") else 1))
+    small, e_small = _run(1)
+    monkeypatch.undo()
+    ref, e_ref = _run(1)
+    s = small.state
+    assert s.wall_cap > 1 and int(s.wnum[0]) > 1
+    for name in ("pos", "vel", "omg"):
+        assert np.array_equal(small.by_id(name), ref.by_id(name)), name
+    assert e_small["total"] == e_ref["total"]
+    L = np.asarray(small.deck.box.size, float)
+    gap = np.minimum(s.pos, L - s.pos) - s.rad[:, None]
+    touching = np.flatnonzero((gap < 0).any(axis=1))
+    assert touching.shape[0] > 0 and e_small["wall_contacts"] >= touching.shape[0]
+    assert (s.wslot[touching] >= 0).all()
+    nw = int(s.wnum[0])
+    assert np.array_equal(s.wslot[s.wgrain[:nw]], np.arange(nw))
