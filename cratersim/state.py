@@ -26,9 +26,9 @@ class State:
         self.mass = np.zeros(n, f)
         self.invm = np.zeros(n, f)
         self.invI = np.zeros(n, f)
-        self.mat = np.zeros(n, np.int64)
+        self.mat = np.zeros(n, np.int32)
         self.pid = np.arange(n, dtype=np.int64)
-        self.own = np.ones(n, np.int64)  # 0: a ghost copy of another MPI rank's grain
+        self.own = np.ones(n, np.int32)  # 0: a ghost copy of another MPI rank's grain
         self.xref = np.zeros((n, 3), f)
         self.acc = np.zeros((n, 3), f)  # dissipated energy: normal, tangential, wall
         # wall contacts: the grains within reach of a wall at the last list build have a slot
@@ -42,22 +42,26 @@ class State:
         self.disp2 = np.full(n, np.inf)
         self.dv = np.zeros((n, 3), f)  # the last half kick: v_full ~ v_half + dv (dashpots, energy)
         self.dw = np.zeros((n if tangent else 1, 3), f)
+        # per-grain index arrays are int32 (n < 2^31, as the pair list's, see _alloc_pairs)
         # cells
-        self.cellid = np.zeros(n, np.int64)
+        self.cellid = np.zeros(n, np.int32)
         self.cell_start = np.zeros(ncell + 1, np.int64)
-        self.order = np.zeros(n, np.int64)
-        self.counts = np.zeros(n, np.int64)
-        self.tmp = np.zeros((n, 3), f)
-        # column sums of the pair pass (the reactions on j of the rows before it)
+        self.order = np.zeros(n, np.int32)
+        self.counts = np.zeros(n, np.int32)
+        # column sums of the pair pass (the reactions on j of the rows before it), set anew in
+        # every pair pass: colf is also the list build's scratch (tmp, permutes)
         self.colf = np.zeros((n, 3), f)
+        self.tmp = self.colf
         self.colt = np.zeros((n if tangent else 1, 3), f)
-        self.itmp = np.zeros(n, np.int64)
-        self.mark = np.full(n, -1, np.int64)
+        # scratch of the integer permutes (ids are int64): the first n words of the same buffer
+        # (the list build uses tmp and itmp one after the other, never at once)
+        self.itmp = self.colf.reshape(-1).view(np.int64)[:n]
+        self.mark = np.full(n, -1, np.int32)
         # pair list
-        self.nstart = np.zeros(n + 1, np.int64)
-        self.trs = np.zeros(n + 1, np.int64)
+        self.nstart = np.zeros(n + 1, np.int32)
+        self.trs = np.zeros(n + 1, np.int32)
         self._alloc_pairs(pair_cap if pair_cap is not None else max(16, 5 * n))
-        self._alloc_cross(max(64, self.pair_cap // 16))  # grows on demand (CROSS_FULL)
+        self._alloc_cross(max(64, n // 8))  # grows on demand (CROSS_FULL)
         # bodies
         self.bpos = np.zeros((nb, 3), f)
         self.bvel = np.zeros((nb, 3), f)
@@ -183,4 +187,12 @@ class State:
                 getattr(self, k)[: v.shape[0]] = v
 
     def bytes(self) -> int:
-        return sum(v.nbytes for v in vars(self).values() if isinstance(v, np.ndarray))
+        """Bytes held by the state's arrays (an array shared under two names counted once)."""
+        seen, total = set(), 0
+        for v in vars(self).values():
+            if isinstance(v, np.ndarray):
+                b = v if v.base is None else v.base
+                if id(b) not in seen:
+                    seen.add(id(b))
+                    total += b.nbytes
+        return total
