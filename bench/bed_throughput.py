@@ -1,5 +1,6 @@
 """Throughput on a settled frictional Hertz bed: particle-steps per second, thread scaling,
-the saving of each feature a scene can leave out, and memory per grain.
+the saving of each feature a scene can leave out (friction and rotation, gravity, walls, the
+large-body path, output), and memory per grain.
 
 The bed is the peers' settled stiff bed (../shared/peers/liggghts/beds/bed_stiff.data:
 25,000 quartz grains of radius 1 mm, 4 x 4 cm box, E = 9.4e10 Pa), so that the same grains can
@@ -17,6 +18,7 @@ import argparse
 import resource
 import statistics
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -98,10 +100,35 @@ def build(bed, tile, projectile=False, **kw):
     return sim
 
 
-def time_run(sim, steps):
+#: the output configuration's schedule, in steps: an energy-budget row every OUT_ENERGY steps
+#: (the energies pass over all contacts, serial) and a snapshot every OUT_SNAPSHOT steps,
+#: far denser than any deck's default (impact_small: energies every 0.5 ms, ~2,800 steps here)
+OUT_ENERGY, OUT_SNAPSHOT = 100, 600
+
+
+def time_run(sim, steps, out=None):
+    """Particle-steps per second over `steps` steps; with out (an Output), writing energy rows
+    and snapshots on the OUT_ENERGY / OUT_SNAPSHOT schedule as the stages do."""
     t = time.perf_counter()
-    sim.advance(steps)
+    if out is None:
+        sim.advance(steps)
+    else:
+        done = 0
+        while done < steps:
+            k = min(OUT_ENERGY, steps - done)
+            sim.advance(k)
+            done += k
+            out.energy(sim.energies())
+            if done % OUT_SNAPSHOT == 0:
+                out.snapshot(sim.time, sim.step, sim.by_id("pos"), sim.by_id("vel"))
     return sim.state.n * steps / (time.perf_counter() - t)
+
+
+def open_output(sim, folder):
+    """An impact-kind output file for sim in folder (the bench's output configuration)."""
+    from cratersim.io.files import Output
+    return Output(Path(folder) / "bench_out.h5", "impact", "# bench", sim.state.n, sim.by_id("rad"),
+                  sim.by_id("mat"), ["quartz"], force=True)
 
 
 def main(argv=None):
@@ -126,11 +153,17 @@ def main(argv=None):
     maxthreads = numba.config.NUMBA_NUM_THREADS
     configs = [("full model", dict()), ("no friction/rotation (mu=0)", dict(friction=False)),
                ("no gravity", dict(gravity=False)), ("no walls", dict(walls=False)),
-               ("with a projectile (3 mm, resting)", dict(projectile=True))]
-    sims = {}
+               ("with a projectile (3 mm, resting)", dict(projectile=True)),
+               (f"with output (energies / {OUT_ENERGY} steps, snapshot / {OUT_SNAPSHOT})", dict(output=True))]
+    sims, outs = {}, {}
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    tmp = tempfile.TemporaryDirectory(prefix="cratersim-bench-")
     for name, kw in configs:
+        kw = dict(kw)
+        output = kw.pop("output", False)
         sims[name] = build(bed, args.tile, **kw)
+        if output:
+            outs[name] = open_output(sims[name], tmp.name)
     n = sims["full model"].state.n
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     # warm-up (compile + caches), then alternate configurations and thread counts
@@ -142,9 +175,9 @@ def main(argv=None):
         for t in threads:
             numba.set_num_threads(t)
             for name, _ in configs:
-                res[(name, t)].append(time_run(sims[name], args.steps))
+                res[(name, t)].append(time_run(sims[name], args.steps, outs.get(name)))
     med = {k: statistics.median(v) for k, v in res.items()}
-    con = Console()
+    con = Console(width=max(120, Console().width))  # one line a row, also when piped
     tb = Table(title=f"settled Hertz bed, {n} grains, {args.steps} steps x {args.repeat} (median), "
                      f"dt = {sims['full model'].dt:.4g} s")
     tb.add_column("configuration")
@@ -159,7 +192,11 @@ def main(argv=None):
     con.print(tb)
     con.print("(a configuration that loses contacts, e.g. a bed freed of its walls relaxing, is cheaper "
               "for that reason too: compare the contacts column; the projectile row is the cost of the "
-              "large-body path, candidate lists and body contacts, that a deposit leaves out)")
+              "large-body path, candidate lists and body contacts, that a deposit leaves out; the "
+              "output row is the full model writing energy rows and snapshots to an HDF5 file)")
+    for o in outs.values():
+        o.close()
+    tmp.cleanup()
     if len(threads) > 1:
         con.print(f"thread scaling, full model: {threads[-1]} threads / 1 thread = "
                   f"{med[('full model', threads[-1])] / med[('full model', 1)]:.2f}x")

@@ -114,6 +114,12 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
 CAPACITY = {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross", K.WALL_FULL: "grow_walls"}
 
 
+def dot(a, b) -> float:
+    """a . b without BLAS (numpy's own loop): a BLAS thread pool left spinning after the call
+    would take a core from the next step's numba threads (see cratersim/__init__.py)."""
+    return float(np.einsum("i,i->", a, b))
+
+
 def grow_for(s: State, status: int, need: int):
     """Enlarge what a LIST_FULL / CAND_FULL / CROSS_FULL / WALL_FULL status ran out of (need: ip[9])."""
     getattr(s, CAPACITY[status])(int(need))
@@ -288,16 +294,16 @@ class Simulation:
         if not self.primed:
             self.prime()
         v2 = np.einsum("ij,ij->i", s.vel, s.vel)
-        ke = 0.5 * float(np.dot(s.mass, v2))
+        ke = 0.5 * dot(s.mass, v2)
         I = 1.0 / np.where(s.invI > 0, s.invI, np.inf)
-        ker = 0.5 * float(np.dot(I, np.einsum("ij,ij->i", s.omg, s.omg))) if self.tangent else 0.0
+        ker = 0.5 * dot(I, np.einsum("ij,ij->i", s.omg, s.omg)) if self.tangent else 0.0
         g = self.deck.gravity.g
-        pe = g * float(np.dot(s.mass, s.pos[:, 2]))
+        pe = g * dot(s.mass, s.pos[:, 2])
         if s.nb:
-            ke += 0.5 * float(np.dot(s.bmass, np.einsum("ij,ij->i", s.bvel, s.bvel)))
+            ke += 0.5 * dot(s.bmass, np.einsum("ij,ij->i", s.bvel, s.bvel))
             bI = 1.0 / np.where(s.binvI > 0, s.binvI, np.inf)
-            ker += 0.5 * float(np.dot(bI, np.einsum("ij,ij->i", s.bomg, s.bomg)))
-            pe += g * float(np.dot(s.bmass, s.bpos[:, 2]))
+            ker += 0.5 * dot(bI, np.einsum("ij,ij->i", s.bomg, s.bomg))
+            pe += g * dot(s.bmass, s.bpos[:, 2])
         en, et, etw, cnt, cw, cb = self._elastic()
         et0, etw0 = self.et_ref
         dn = float(np.sum(s.acc[:, 0])) + (float(np.sum(s.bacc[:, 0])) if s.nb else 0.0)

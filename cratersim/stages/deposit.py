@@ -20,7 +20,7 @@ import numpy as np
 from ..bed import measure_bed
 from ..io.files import Output, load_state, save_state
 from ..scene import grain_radii, make_simulation, material_names, place_grains
-from ..solver import build_tables, time_step
+from ..solver import build_tables, dot, time_step
 from ..parallel.comm import is_writer
 from .common import Runner
 
@@ -88,7 +88,7 @@ def _settled(sim, deck) -> bool:
     g = max(deck.gravity.g, 1e-12)
     m = float(np.mean(s.mass))
     r = float(np.mean(s.rad))
-    ke = 0.5 * float(np.dot(s.mass, np.einsum("ij,ij->i", s.vel, s.vel))) / s.n
+    ke = 0.5 * dot(s.mass, np.einsum("ij,ij->i", s.vel, s.vel)) / s.n
     return vmax < deck.deposit.settle_speed and ke < deck.deposit.settle_ke * m * g * r
 
 

@@ -45,3 +45,15 @@ def test_cold_cache_compiles_on_two_processes_then_is_warm(tmp_path):
     cold, rebuild_hits, _, forces_misses, _, advance_hits = _run(tmp_path / "cache")
     assert cold == "False" and int(forces_misses) == 0
     assert int(advance_hits) >= 1  # the time loop came from the cache
+
+
+def test_one_blas_thread_unless_the_user_says_otherwise():
+    """cratersim/__init__.py: one BLAS thread (a spinning BLAS pool takes a core from the numba
+    threads), set only where the environment has no setting of its own."""
+    code = "import cratersim, os; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "1"
+    out = subprocess.run([sys.executable, "-c", code], env=dict(env, OPENBLAS_NUM_THREADS="3"),
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "3"
