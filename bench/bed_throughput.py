@@ -197,6 +197,7 @@ def main(argv=None):
     for o in outs.values():
         o.close()
     tmp.cleanup()
+    print_paper_prediction(con.print, med[("full model", threads[-1])], threads[-1])
     if len(threads) > 1:
         con.print(f"thread scaling, full model: {threads[-1]} threads / 1 thread = "
                   f"{med[('full model', threads[-1])] / med[('full model', 1)]:.2f}x")
@@ -207,6 +208,16 @@ def main(argv=None):
               f"{len(configs)} simulations: {(rss - rss0) * 1024 / (len(configs) * n):.0f} bytes per grain "
               f"(peak RSS {rss / 1024:.0f} MB)")
     return 0
+
+
+def print_paper_prediction(say, rate, threads):
+    """The paper's impact from a measured rate (the impact's rate per particle-step is the bed's
+    within a few per cent: bench/peers.py --impact)."""
+    from cratersim.verify.workprecision import paper_impact_cost
+    dt, psteps = paper_impact_cost()
+    say(f"predicted wall time of the paper's impact (384,000 grains, 40 ms, 300 m/s, dt {dt:.3g} s "
+        f"automatic): {psteps:.3g} particle-steps / {rate:.3g} per s ({threads} thread"
+        f"{'s' if threads > 1 else ''}) = {psteps / rate / 3600:.2f} h")
 
 
 def sizes(bed, tiles, args):

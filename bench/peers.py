@@ -113,6 +113,9 @@ def main(argv=None):
     print(f"{'ratio':12s} {med[('cratersim', 1)] / med[('liggghts', 1)]:14.2f} {med[('cratersim', 2)] / med[('liggghts', 2)]:14.2f}")
     print(f"cratersim contacts per grain {2 * sim.energies()['contacts'] / n:.2f} (LIGGGHTS' restart: about 4); "
           f"cratersim peak RSS {rss:.0f} MB")
+    from bed_throughput import print_paper_prediction
+    best = max(med[("cratersim", 2)], med[("cratersim", 1)])
+    print_paper_prediction(print, best, 2 if best == med[("cratersim", 2)] else 1)
     if args.impact:
         ires = {(c, k): [] for c in ("cratersim", "liggghts") for k in (1, 2)}
         for _ in range(args.repeat):

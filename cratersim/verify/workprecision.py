@@ -92,6 +92,20 @@ class _Quiet:
         pass
 
 
+def paper_impact_cost(safety: float = 0.2) -> tuple[float, float]:
+    """The paper's impact (384,000 quartz grains of 1 mm, 40 ms, a 3 mm aluminium projectile at
+    300 m/s, real stiffness): (the automatic dt at this safety, particle-steps)."""
+    from ..physics.contact import effective_modulus, hertz_contact_time, rayleigh_time
+    r, rho, E, nu = 1e-3, 2650.0, 9.4e10, 0.17
+    m = 4 / 3 * math.pi * r ** 3 * rho
+    mp = 4 / 3 * math.pi * 3e-3 ** 3 * 2700.0
+    Eb = effective_modulus(E, nu, 7.0e10, 0.33)
+    tR = rayleigh_time(r, rho, E, nu)
+    tc = hertz_contact_time(m * mp / (m + mp), r * 3e-3 / (r + 3e-3), Eb, 300.0)
+    dt = safety * min(tR, tc / 5)
+    return dt, 0.04 / dt * 384000
+
+
 def _deck_from_text(text, path: Path, sets=()):
     from ..deck import load_deck_any
     path.write_text(text)
@@ -266,18 +280,10 @@ def run(outdir: Path, quick: bool = True, console=None) -> dict:
                                                                        errors=["radius_error", "depth_error"])
     # 7. paper-scale cost from the measured rate
     rate = float(np.median([r["rate"] for r in imp_rows]))
-    from ..physics.contact import hertz_contact_time, rayleigh_time, effective_modulus
-    r, rho, E, nu = 1e-3, 2650.0, 9.4e10, 0.17
-    m = 4 / 3 * math.pi * r ** 3 * rho
-    mp = 4 / 3 * math.pi * 3e-3 ** 3 * 2700.0
-    Eb = effective_modulus(E, nu, 7.0e10, 0.33)
-    tR = rayleigh_time(r, rho, E, nu)
-    tc = hertz_contact_time(m * mp / (m + mp), r * 3e-3 / (r + 3e-3), Eb, 300.0)
     paper = []
     for s in safeties + [0.8]:
-        dt = s * min(tR, tc / 5)
-        steps = 0.04 / dt
-        paper.append(dict(safety=s, dt=dt, particle_steps=steps * 384000, hours=steps * 384000 / rate / 3600))
+        dt, psteps = paper_impact_cost(s)
+        paper.append(dict(safety=s, dt=dt, particle_steps=psteps, hours=psteps / rate / 3600))
     report["paper_cost"] = dict(rate=rate, rows=paper,
                                 note="rate: median particle-steps/s of the small impacts measured here")
     (outdir / "verify.json").write_text(json.dumps(report, indent=1, default=float))
