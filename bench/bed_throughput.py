@@ -136,7 +136,7 @@ def main(argv=None):
     ap.add_argument("--bed", default=str(DEFAULT_BED), help="LAMMPS data file of a settled bed")
     ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (t=2: 100k grains)")
     ap.add_argument("--steps", type=int, default=600)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--sizes", default="",
                     help="comma-separated tile counts (e.g. 1,2,4,8: 25k to 1.6M grains): time the full "
                          "model at each size instead, cost per particle-step and bytes per grain")
@@ -174,6 +174,7 @@ def main(argv=None):
     for _ in range(args.repeat):
         for t in threads:
             numba.set_num_threads(t)
+            sims["full model"].advance(20)  # the thread pool's first loops after a change, untimed
             for name, _ in configs:
                 res[(name, t)].append(time_run(sims[name], args.steps, outs.get(name)))
     med = {k: statistics.median(v) for k, v in res.items()}
