@@ -1,10 +1,10 @@
 """`cratersim check`: the resolved deck and the numbers it implies."""
 from __future__ import annotations
 
-#: particle-steps/s measured by bench/bed_throughput.py (25k and 100k grain settled beds,
-#: 2 threads, 2-core development machine, 2026-12-15: 1.23e7 and 1.31e7): the basis of the
-#: run-time prediction
-RATE_2_THREADS = 1.25e7
+#: particle-steps/s measured by bench/bed_throughput.py and bench/peers.py (25k settled bed, 2
+#: threads, 2-core development machine, 2026-12-15, after the unsigned indices: 1.3e7 to
+#: 1.5e7): the basis of the run-time prediction (the lower end)
+RATE_2_THREADS = 1.3e7
 RATE_2_THREADS_FRICTIONLESS = 3.0e7
 
 
