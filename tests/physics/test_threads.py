@@ -54,22 +54,29 @@ def test_threading_layer_is_not_tbb_by_default():
     assert numba.threading_layer() in ("omp", "workqueue")
 
 
+def _starved(monkeypatch, alloc: str, attr: str, threads: int):
+    """_run with the State allocator `alloc` giving one slot at first (attr: an array it makes,
+    present once the first allocation is done), and a reference run with room to spare; asserts
+    that both end bitwise in the same state."""
+    from cratersim.state import State
+    orig = getattr(State, alloc)
+    monkeypatch.setattr(State, alloc, lambda self, cap: orig(self, cap if hasattr(self, attr) else 1))
+    small, e_small = _run(threads)
+    monkeypatch.undo()
+    ref, e_ref = _run(threads)
+    for name in ("pos", "vel", "omg"):
+        assert np.array_equal(small.by_id(name), ref.by_id(name)), name
+    assert e_small["total"] == e_ref["total"]
+    return small, e_small
+
+
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
 def test_cross_pair_slots_grow_on_demand(monkeypatch):
     """The threaded pair pass keeps the pairs that cross a row block in slots that grow when a
     rebuild needs more (kernels.CROSS_FULL): a run that starts with one slot ends bitwise where
     a run with room to spare does."""
-    from cratersim.state import State
-    orig = State._alloc_cross
-    monkeypatch.setattr(State, "_alloc_cross",
-                        lambda self, cap: orig(self, cap if hasattr(self, "xc") else 1))
-    small, e_small = _run(2)
-    monkeypatch.undo()
-    ref, e_ref = _run(2)
+    small, _ = _starved(monkeypatch, "_alloc_cross", "xc", 2)
     assert small.state.cross_cap > 1 and int(small.state.trs[small.state.n]) > 1
-    for name in ("pos", "vel", "omg"):
-        assert np.array_equal(small.by_id(name), ref.by_id(name)), name
-    assert e_small["total"] == e_ref["total"]
 
 
 def test_wall_slots_grow_on_demand_and_cover_every_wall_contact(monkeypatch):
@@ -77,18 +84,9 @@ def test_wall_slots_grow_on_demand_and_cover_every_wall_contact(monkeypatch):
     visited by the wall pass; the slots grow when a rebuild needs more (kernels.WALL_FULL).
     A run that starts with one slot ends bitwise where a run with room to spare does, and at
     the end every grain that touches a wall (brute force over all grains) has a slot."""
-    from cratersim.state import State
-    orig = State._alloc_walls
-    monkeypatch.setattr(State, "_alloc_walls",
-                        lambda self, cap: orig(self, cap if hasattr(self, "wgrain") else 1))
-    small, e_small = _run(1)
-    monkeypatch.undo()
-    ref, e_ref = _run(1)
+    small, e_small = _starved(monkeypatch, "_alloc_walls", "wgrain", 1)
     s = small.state
     assert s.wall_cap > 1 and int(s.wnum[0]) > 1
-    for name in ("pos", "vel", "omg"):
-        assert np.array_equal(small.by_id(name), ref.by_id(name)), name
-    assert e_small["total"] == e_ref["total"]
     L = np.asarray(small.deck.box.size, float)
     gap = np.minimum(s.pos, L - s.pos) - s.rad[:, None]
     touching = np.flatnonzero((gap < 0).any(axis=1))
