@@ -1,9 +1,10 @@
 """Where a step's time goes: each kernel of the step timed alone on the peers' settled 25k bed,
-on 1 and 2 threads (best of 5 x 20 calls; the kernels run with dt = 0, so the state does not
+on 1 and 2 threads (best of 5 x 20 calls, 3 x 3 with --tile; the kernels run with dt = 0, so the state does not
 move).  With 2 threads the pair pass is cross (the pairs across row blocks) + pairs.  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
 20 steps.
 
-    python bench/phases.py
+    python bench/phases.py            # the 25k bed
+    python bench/phases.py --tile 8   # 8 x 8 copies side by side: 1.6 million grains
 """
 import sys, time
 from pathlib import Path
@@ -11,8 +12,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numba
 from bed_throughput import DEFAULT_BED, build, read_lammps_data
 from cratersim import kernels as K
-STEPS = 20
-sim = build(read_lammps_data(DEFAULT_BED), 1)
+import argparse
+ap = argparse.ArgumentParser()
+ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (8: 1.6M grains)")
+TILE = ap.parse_args().tile
+STEPS = 20 if TILE == 1 else 2
+CALLS, BEST = (20, 5) if TILE == 1 else (3, 3)
+sim = build(read_lammps_data(DEFAULT_BED), TILE)
 sim.advance(50)
 s, t, fp, ip = sim.state, sim.tables, sim.fp, sim.ip
 for thr in (1, 2):
@@ -44,10 +50,10 @@ for thr in (1, 2):
             continue  # one thread: no cross pairs (the rows run in order)
         f()
         best = 1e9
-        for _ in range(5):
+        for _ in range(BEST):
             t0 = time.perf_counter()
-            for _ in range(20):
+            for _ in range(CALLS):
                 f()
-            best = min(best, (time.perf_counter() - t0) / 20)
+            best = min(best, (time.perf_counter() - t0) / CALLS)
         res[name] = best * 1e3 / (STEPS if name == "step" else 1)
-    print(f"{thr} thread(s): " + ", ".join(f"{k} {v:.2f} ms" for k, v in res.items()))
+    print(f"{thr} thread(s), {s.n} grains: " + ", ".join(f"{k} {v:.2f} ms" for k, v in res.items()))
