@@ -1,0 +1,66 @@
+"""Wall contacts live in slots (State.wslot / wgrain / whist): checkpoints keep them exactly, and
+a state written before slots existed (a dense n x 6 x 3 wall history) still loads."""
+import h5py
+import numpy as np
+
+from physics_scenes import GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation, sphere_mass
+
+R = 1e-3
+
+
+def _scene():
+    n_side = 6
+    spacing = 0.97
+    a = spacing * 2.0 * R * 1.2
+    L = (n_side - 1) * a + 2.0 * R * 0.97           # side walls and floor touch the outer grains
+    pos, rad, vel, omg = cloud(n_side, R, 0.2, spacing, 0.5, 7, centre=(L / 2, L / 2, L / 2))
+    deck = make_deck(material=GLASS, radius=R, count=len(rad), box=(L, L, 2 * L), restitution=0.4,
+                     friction=0.5, walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8,
+                     radius_spread=0.2)
+    sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
+    m = sphere_mass(R, GLASS["density"])
+    E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]
+    sim.set_dt(hertz_theory(m / 2, R / 2, e_star(E, nu, E, nu), 2.0)["t_c"] / 50)
+    sim.advance(200)
+    return sim
+
+
+def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path):
+    from cratersim.io.files import load_state, save_state
+    sim = _scene()
+    dense = sim.state.wall_history()
+    assert np.count_nonzero(dense) > 0                 # walls carry tangential springs
+    with h5py.File(tmp_path / "s.h5", "w") as f:
+        save_state(f.create_group("state"), sim)
+    with h5py.File(tmp_path / "s.h5", "r") as f:
+        back = load_state(f["state"], sim.deck)
+    nw = int(sim.state.wnum[0])
+    assert int(back.state.wnum[0]) == nw
+    assert np.array_equal(back.state.wgrain[:nw], sim.state.wgrain[:nw])
+    assert np.array_equal(back.state.wslot, sim.state.wslot)
+    assert np.array_equal(back.state.wall_history(), dense)
+    sim.advance(150)
+    back.advance(150)
+    for name in ("pos", "vel", "omg"):
+        assert np.array_equal(back.by_id(name), sim.by_id(name)), name
+
+
+def test_a_dense_wall_history_from_before_slots_still_loads(tmp_path):
+    from cratersim.io.files import load_state, save_state
+    sim = _scene()
+    dense = sim.state.wall_history()
+    with h5py.File(tmp_path / "s.h5", "w") as f:
+        g = f.create_group("state")
+        save_state(g, sim)
+        del g["wall_grain"], g["wall_hist"]
+        g["whist"] = dense                             # the layout written before wall slots
+    with h5py.File(tmp_path / "s.h5", "r") as f:
+        back = load_state(f["state"], sim.deck)
+    assert np.array_equal(back.state.wall_history(), dense)
+    assert back.ip[8] == 1                             # the next step builds the lists (and slots)
+    sim.advance(150)
+    back.advance(150)
+    # the rebuild sums in another order: the same motion to rounding, not bitwise
+    assert np.allclose(back.by_id("pos"), sim.by_id("pos"), rtol=0, atol=1e-12)
+    e0, e1 = sim.energies(), back.energies()
+    assert abs(e1["total"] - e0["total"]) <= 1e-9 * abs(e0["total"])
