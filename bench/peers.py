@@ -14,6 +14,13 @@ E = 9.4e10 Pa, so cratersim's copy of the bed has fewer real contacts than LIGGG
 until the bed is relaxed in cratersim first.
 
     python bench/peers.py [--steps 2000] [--repeat 2] [--impact]
+    python bench/peers.py --tile 2 --steps 1000   # 100k grains: 2 x 2 copies of the bed
+
+--tile T writes T x T copies of bed_stiff.data side by side into one data file and runs both
+codes from it (LIGGGHTS with bench/liggghts_tiled_bed.in: bed.in's model, walls at the new box
+sides): 100 untimed steps, then the timed ones, each run from the file anew.  Neither code has
+contact history from a data file, and the tiled bed is not settled (it relaxes over the first
+thousand steps in both codes: compare the contact counts printed beside the rates).
 """
 from __future__ import annotations
 
@@ -42,6 +49,78 @@ def liggghts_rate(steps: int, np_: int, case: str = "lig_stiff") -> tuple[float,
     if not m:
         return float("nan"), r.stdout[-400:] + r.stderr[-400:]
     return float(m.group(1)), m.group(2)
+
+
+def write_tiled(bed, tile: int, path: Path):
+    """T x T copies of the bed side by side, centred on x = y = 0 (LAMMPS atom_style sphere /
+    LIGGGHTS granular data lines: id type diameter density x y z).  Returns the half width."""
+    (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
+    Lx, Ly = x1 - x0, y1 - y0
+    n = bed["radius"].shape[0]
+    lines = []
+    for i in range(tile):
+        for j in range(tile):
+            p = bed["pos"] - np.array([x0, y0, 0.0]) + np.array([i * Lx - tile * Lx / 2, j * Ly - tile * Ly / 2, 0.0])
+            base = (i * tile + j) * n
+            lines += [f"{base + q + 1} 1 {2 * bed['radius'][q]:.9g} {bed['density'][q]:.9g} "
+                      f"{p[q, 0]:.9g} {p[q, 1]:.9g} {p[q, 2]:.9g}" for q in range(n)]
+    head = (f"LAMMPS data: bed_stiff.data tiled {tile} x {tile}\n\n{n * tile * tile} atoms\n2 atom types\n\n"
+            f"{-tile * Lx / 2:g} {tile * Lx / 2:g} xlo xhi\n{-tile * Ly / 2:g} {tile * Ly / 2:g} ylo yhi\n"
+            f"0.0 0.26 zlo zhi\n\nAtoms\n\n")
+    path.write_text(head + "\n".join(lines) + "\n")
+    assert abs(Lx - Ly) < 1e-12, "the tiled deck has a square box"
+    return tile * Lx / 2
+
+
+def liggghts_tiled_rate(data: Path, half: float, steps: int, np_: int) -> tuple[float, float]:
+    """(particle-steps/s, contacts per particle at the end) of LIGGGHTS on a tiled data file."""
+    cmd = ["liggghts", "-in", str(HERE / "liggghts_tiled_bed.in"), "-var", "data", str(data), "-var", "half",
+           repr(half), "-var", "bench", str(steps), "-log", "none"]
+    if np_ > 1:
+        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(np_)] + cmd
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=data.parent,
+                       env=dict(os.environ, OMP_NUM_THREADS="1"))
+    m = re.search(rf"BENCH_START.*?Loop time of ([0-9.e+]+) on \d+ procs for {steps} steps with (\d+) atoms",
+                  r.stdout, re.S)
+    c = re.search(r"BENCH_END contacts/particle ([0-9.e+]+)", r.stdout)
+    if not m:
+        return float("nan"), float("nan")
+    return int(m.group(2)) * steps / float(m.group(1)), float(c.group(1)) if c else float("nan")
+
+
+def tiled(bed, args) -> int:
+    import tempfile
+
+    import numba
+    from bed_throughput import build, read_lammps_data
+    with tempfile.TemporaryDirectory(prefix="cratersim-peers-") as tmp:
+        data = Path(tmp) / "bed_tiled.data"
+        half = write_tiled(bed, args.tile, data)
+        tb = read_lammps_data(data)
+        res = {(c, k): [] for c in ("cratersim", "liggghts") for k in (1, 2)}
+        cont = {}
+        for _ in range(args.repeat):
+            for k in (1, 2):
+                numba.set_num_threads(k)
+                sim = build(tb, 1)
+                sim.advance(100)
+                t0 = time.perf_counter()
+                sim.advance(args.steps)
+                n = sim.state.n
+                res[("cratersim", k)].append(n * args.steps / (time.perf_counter() - t0))
+                cont["cratersim"] = 2 * sim.energies()["contacts"] / n
+                del sim
+                rate, cont["liggghts"] = liggghts_tiled_rate(data, half, args.steps, k)
+                res[("liggghts", k)].append(rate)
+    med = {key: statistics.median(v) for key, v in res.items()}
+    print(f"tiled bed {args.tile} x {args.tile} ({n} grains, from one data file, no contact history), "
+          f"100 + {args.steps} steps, medians of {args.repeat} alternating runs")
+    print(f"{'':12s} {'1 core':>14s} {'2 cores':>14s}")
+    for c in ("cratersim", "liggghts"):
+        print(f"{c:12s} {med[(c, 1)]:14.3e} {med[(c, 2)]:14.3e}   contacts per grain at the end {cont[c]:.2f}")
+    print(f"{'ratio':12s} {med[('cratersim', 1)] / med[('liggghts', 1)]:14.2f} "
+          f"{med[('cratersim', 2)] / med[('liggghts', 2)]:14.2f}")
+    return 0
 
 
 def build_impact(bed, vimp=100.0):
@@ -77,6 +156,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=2)
+    ap.add_argument("--tile", type=int, default=1,
+                    help="T x T copies of the bed from one data file (2: 100k grains), both codes")
     ap.add_argument("--impact", action="store_true",
                     help="also the first STEPS steps of the peers' impact (100 m/s, 3 mm projectile)")
     args = ap.parse_args(argv)
@@ -88,6 +169,8 @@ def main(argv=None):
     sys.path.insert(0, str(HERE))
     from bed_throughput import DEFAULT_BED, build, read_lammps_data
     bed = read_lammps_data(DEFAULT_BED)
+    if args.tile > 1:
+        return tiled(bed, args)
     sim = build(bed, 1)
     sim.advance(20)
     n = sim.state.n
