@@ -236,16 +236,17 @@ def sizes(bed, tiles, args):
         for k in sorted({1, numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(k)
             rates[k] = statistics.median(time_run(sim, steps) for _ in range(args.repeat))
-        rows.append((n, steps, rates, sim.state.bytes() / n))
+        rows.append((n, steps, rates, sim.state.bytes() / n, 2 * sim.energies()["contacts"] / n))
         del sim
         gc.collect()
     base = rows[0][2]
     print(f"{'grains':>9s} {'steps':>6s} " + " ".join(f"{f'{k} thr p-steps/s':>17s} {'ns/p-step':>9s} {'vs first':>8s}"
-                                                     for k in base) + f" {'bytes/grain':>11s}")
-    for n, steps, rates, b in rows:
+                                                     for k in base) + f" {'bytes/grain':>11s} {'contacts/grain':>14s}")
+    for n, steps, rates, b, c in rows:
         cells = " ".join(f"{r:17.3g} {1e9 / r:9.1f} {base[k] / r:8.2f}" for k, r in rates.items())
-        print(f"{n:9d} {steps:6d} {cells} {b:11.0f}")
-    print("(vs first: cost per particle-step relative to the smallest bed; flat = 1.00)")
+        print(f"{n:9d} {steps:6d} {cells} {b:11.0f} {c:14.2f}")
+    print("(vs first: cost per particle-step relative to the smallest bed; flat = 1.00.  The tiled beds are "
+          "not settled at the seams: compare the contacts at the end)")
     return 0
 
 
