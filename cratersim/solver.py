@@ -185,6 +185,7 @@ class Simulation:
     def set_skin(self, skin_abs: float):
         self.skin_abs = skin_abs
         self.fp[2] = skin_abs
+        self.ip[8] = 1  # lists (and wall slots) built for another skin: build them anew next step
 
     def set_tables(self, tables: Tables):
         self.tables = tables
