@@ -56,6 +56,7 @@ def write_tiled(bed, tile: int, path: Path):
     LIGGGHTS granular data lines: id type diameter density x y z).  Returns the half width."""
     (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
     Lx, Ly = x1 - x0, y1 - y0
+    assert abs(Lx - Ly) < 1e-12, "the tiled deck has a square box"
     n = bed["radius"].shape[0]
     lines = []
     for i in range(tile):
@@ -68,7 +69,6 @@ def write_tiled(bed, tile: int, path: Path):
             f"{-tile * Lx / 2:g} {tile * Lx / 2:g} xlo xhi\n{-tile * Ly / 2:g} {tile * Ly / 2:g} ylo yhi\n"
             f"0.0 0.26 zlo zhi\n\nAtoms\n\n")
     path.write_text(head + "\n".join(lines) + "\n")
-    assert abs(Lx - Ly) < 1e-12, "the tiled deck has a square box"
     return tile * Lx / 2
 
 

@@ -674,7 +674,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
     relative overlap (-1: the pair does not touch).
     (No max reduction over the rows here: Numba 0.68's parfor pass fails on it in this loop
-    nest; wall_forces, or _max_of without walls, takes the guard's maximum.)
+    nest; compute_forces takes the guard's maximum with _max_of.)
     """
     n = pos.shape[0]
     nb = 1 if direct else nblocks(n)

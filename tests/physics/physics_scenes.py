@@ -94,6 +94,25 @@ def cloud(n_side, radius, spread, spacing, speed, seed, centre=(0.5, 0.5, 0.5), 
     return pos, radii, vel, omg
 
 
+def walled_cloud(n_side, seed, radius=1e-3):
+    """A frictional glass cloud(n_side, ...) with slight overlaps in a box whose side walls and
+    floor touch the outer grains (walls and grains e 0.2 / 0.4, mu 0.5, g), dt = t_c / 50 of a
+    2 m/s Hertz collision: contacts and wall contacts from the first step.  Returns the
+    Simulation (not yet advanced)."""
+    spacing = 0.97                                       # slight overlaps: contacts from the start
+    a = spacing * 2.0 * radius * 1.2                     # the lattice constant of cloud(...)
+    L = (n_side - 1) * a + 2.0 * radius * 0.97           # side walls and floor touch the outer grains
+    pos, rad, vel, omg = cloud(n_side, radius, 0.2, spacing, 0.5, seed, centre=(L / 2, L / 2, L / 2))
+    deck = make_deck(material=GLASS, radius=radius, count=len(rad), box=(L, L, 2 * L), restitution=0.4,
+                     friction=0.5, walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8,
+                     radius_spread=0.2)
+    sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
+    m = sphere_mass(radius, GLASS["density"])
+    E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]
+    sim.set_dt(hertz_theory(m / 2, radius / 2, e_star(E, nu, E, nu), 2.0)["t_c"] / 50)
+    return sim
+
+
 def min_gap(pos, radii):
     """Smallest surface gap of a set of spheres (negative: overlap), brute force."""
     d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)

@@ -4,26 +4,13 @@ import numba
 import numpy as np
 import pytest
 
-from physics_scenes import GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation, sphere_mass
-
-R = 1e-3
+from physics_scenes import walled_cloud
 
 
 def _run(threads, nsteps=300):
     numba.set_num_threads(threads)
     assert numba.get_num_threads() == threads
-    n_side = 7
-    spacing = 0.97                                  # slight overlaps: contacts from the start
-    a = spacing * 2.0 * R * 1.2                     # the lattice constant of cloud(...)
-    L = (n_side - 1) * a + 2.0 * R * 0.97           # side walls and floor touch the outer grains
-    pos, rad, vel, omg = cloud(n_side, R, 0.2, spacing, 0.5, 21, centre=(L / 2, L / 2, L / 2))
-    deck = make_deck(material=GLASS, radius=R, count=len(rad), box=(L, L, 2 * L), restitution=0.4,
-                     friction=0.5, walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8,
-                     radius_spread=0.2)
-    sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
-    m = sphere_mass(R, GLASS["density"])
-    E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]
-    sim.set_dt(hertz_theory(m / 2, R / 2, e_star(E, nu, E, nu), 2.0)["t_c"] / 50)
+    sim = walled_cloud(7, 21)
     sim.advance(nsteps // 2)
     sim.ip[8] = 1                                  # force a rebuild (re-sort) mid-run as well
     sim.advance(nsteps - nsteps // 2)
