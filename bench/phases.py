@@ -28,10 +28,10 @@ for thr in (1, 2):
     g = fp[1]
     def pairs():
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
-                      s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.acc, s.ovl, t.est, t.ktr, t.alph,
+                      s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est, t.ktr, t.alph,
                       t.mu, 0.0, True, g, False, direct)
     def cross():
-        K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc,
+        K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc, s.batg, s.bato, s.bent,
                        t.est, t.ktr, t.alph, t.mu, 0.0, True)
     def walls():
         K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.wnum, s.wgrain, s.whist, s.fdw,

@@ -16,6 +16,8 @@ Conventions
   trs[j]..trs[j+1], in row order; xk/xr give each slot's pair and row), so that every sum adds
   the same terms in the same order as with one thread (pair_forces).  Only the cross pairs
   (~20 % at 25k grains, fewer for larger beds) are stored: no per-pair force array.
+  The touching pairs are evaluated in batches from gathered buffers (_gather, _batch, _flush),
+  summed in the order the rows list them.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
   integrated over the contact (model.md sec. 2); carried across rebuilds and re-sorting by
   matching the pair through the sort permutation (the pair key is the two particle ids).
@@ -66,8 +68,8 @@ WALL_FULL = 6
 
 
 @njit(inline="always", **JIT)
-def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
-             h, k, tangent):
+def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
+           hx, hy, hz, tangent):
     """Hertz spring-dashpot + Coulomb slider for one contact (model.md eqs. 1-8).
 
     n points from i to j, dn > 0 the overlap.  v: contact-point velocity of j relative to i
@@ -77,11 +79,14 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     booking dissipation with u makes the energy budget second order in dt like the integrator.
     alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: the tangential one
     times sqrt(k_s / k_n) (tables slot 2), so that eta_s = alpha_t sqrt(m* k_n) = alpha_paper
-    sqrt(m* k_s) reuses the normal square root; see physics/contact.py.
+    sqrt(m* k_s) reuses the normal square root; see physics/contact.py.  h: the tangential
+    spring (the pair's history) before this step.
     Returns the force on i, the tangential force g on i (for torques), the energy dissipated by
-    the normal dashpot this step and the work done on the tangential spring-slider this step
-    (dissipation = that work minus the change of the stored spring energy, see solver).
-    Updates the history row h[k] in place.
+    the normal dashpot this step, the work done on the tangential spring-slider this step
+    (dissipation = that work minus the change of the stored spring energy, see solver) and the
+    spring after this step.
+    Written without branches (every case computed, then selected) so that the batched pair pass
+    (_batch) vectorises; a select takes exactly the value the branch would have.
     """
     sq = math.sqrt(reff * dn)
     kn = 4.0 / 3.0 * est * sq
@@ -91,81 +96,88 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
     un = -udot  # closing speed (> 0 approaching), full step
     smk = math.sqrt(meff * kn)
     fn = fel - alpha * smk * vdot
-    if fn < 0.0:
-        fn = 0.0  # no attraction at the end of a contact
+    fn = 0.0 if fn < 0.0 else fn  # no attraction at the end of a contact
     dis_n = (fn - fel) * un * dt
     fx = -fn * nx
     fy = -fn * ny
     fz = -fn * nz
+    if not tangent:
+        return fx, fy, fz, 0.0, 0.0, 0.0, dis_n, 0.0, hx, hy, hz
+    tx = vx - vdot * nx
+    ty = vy - vdot * ny
+    tz = vz - vdot * nz
+    wx = ux - udot * nx
+    wy = uy - udot * ny
+    wz = uz - udot * nz
+    # keep the spring in the current tangent plane, with its length
+    hm2 = hx * hx + hy * hy + hz * hz
+    live = hm2 > 0.0
+    hn = hx * nx + hy * ny + hz * nz
+    px = hx - hn * nx
+    py = hy - hn * ny
+    pz = hz - hn * nz
+    # rescale to the old length: sqrt(hm2 / hp2) = 1 / sqrt(1 - x), x = hn^2 / hm2, the
+    # square of the normal's turn in a step; its series to x^3 (error < 3e-13 for x < 1e-3)
+    # is taken on nearly every contact
+    x = hn * hn / hm2
+    hp2 = px * px + py * py + pz * pz
+    sc = math.sqrt(hm2 / hp2)
+    sc = sc if hp2 > 0.0 else 1.0
+    sc = 1.0 + x * (0.5 + x * (0.375 + x * 0.3125)) if x < 1e-3 else sc
+    hx = px * sc if live else hx
+    hy = py * sc if live else hy
+    hz = pz * sc if live else hz
+    # loading: k_s grows with the overlap; keep the spring's force, not its displacement
+    # (h *= k_s(old) / k_s(new)), so the secant stiffness creates no energy (Mindlin-
+    # Deresiewicz / Thornton style).  The overlap a step ago is dn + v.n dt (v.n < 0 closing).
+    dold = dn + vdot * dt
+    sl = math.sqrt(dold / dn)
+    sl = sl if dold > 0.0 else 0.0
+    load = vdot < 0.0 and live
+    hx = hx * sl if load else hx
+    hy = hy * sl if load else hy
+    hz = hz * sl if load else hz
+    hx += tx * dt
+    hy += ty * dt
+    hz += tz * dt
+    ks = ktr * kn
+    eta = alpha_t * smk  # alpha_t arrives times sqrt(k_s / k_n): eta_s = alpha_t sqrt(m* k_s)
+    gx = ks * hx + eta * tx
+    gy = ks * hy + eta * ty
+    gz = ks * hz + eta * tz
+    g2 = gx * gx + gy * gy + gz * gz
+    cap = mu * fel
+    # sliding: the tangential force is mu times the elastic normal force, along the trial
+    # force; the spring is reset to hold all of it (no dashpot while sliding)
+    slide = g2 > cap * cap
+    ss = cap / math.sqrt(g2)
+    gx = gx * ss if slide else gx
+    gy = gy * ss if slide else gy
+    gz = gz * ss if slide else gz
+    reset = slide and ks > 0.0
+    hx = gx / ks if reset else hx
+    hy = gy / ks if reset else hy
+    hz = gz / ks if reset else hz
+    work_t = (gx * wx + gy * wy + gz * wz) * dt
+    return fx + gx, fy + gy, fz + gz, gx, gy, gz, dis_n, work_t, hx, hy, hz
+
+
+@njit(inline="always", **JIT)
+def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
+             h, k, tangent):
+    """_hertz with the spring kept in row k of h (walls, bodies): the force on i, g, the
+    normal dissipation and the tangential work."""
     if tangent:
-        tx = vx - vdot * nx
-        ty = vy - vdot * ny
-        tz = vz - vdot * nz
-        wx = ux - udot * nx
-        wy = uy - udot * ny
-        wz = uz - udot * nz
-        hx = h[k, 0]
-        hy = h[k, 1]
-        hz = h[k, 2]
-        # keep the spring in the current tangent plane, with its length
-        hm2 = hx * hx + hy * hy + hz * hz
-        if hm2 > 0.0:
-            hn = hx * nx + hy * ny + hz * nz
-            hx -= hn * nx
-            hy -= hn * ny
-            hz -= hn * nz
-            # rescale to the old length: sqrt(hm2 / hp2) = 1 / sqrt(1 - x), x = hn^2 / hm2, the
-            # square of the normal's turn in a step; its series to x^3 (error < 3e-13 for
-            # x < 1e-3) saves a square root on nearly every contact
-            x = hn * hn / hm2
-            if x < 1e-3:
-                sc = 1.0 + x * (0.5 + x * (0.375 + x * 0.3125))
-            else:
-                hp2 = hx * hx + hy * hy + hz * hz
-                sc = math.sqrt(hm2 / hp2) if hp2 > 0.0 else 1.0
-            hx *= sc
-            hy *= sc
-            hz *= sc
-        if vdot < 0.0 and hm2 > 0.0:
-            # loading: k_s grows with the overlap; keep the spring's force, not its
-            # displacement (h *= k_s(old) / k_s(new)), so the secant stiffness creates no
-            # energy (Mindlin-Deresiewicz / Thornton style).  The overlap a step ago is
-            # dn + v.n dt (v.n < 0 while closing).
-            dold = dn + vdot * dt
-            sc = math.sqrt(dold / dn) if dold > 0.0 else 0.0
-            hx *= sc
-            hy *= sc
-            hz *= sc
-        hx += tx * dt
-        hy += ty * dt
-        hz += tz * dt
-        ks = ktr * kn
-        eta = alpha_t * smk  # alpha_t arrives times sqrt(k_s / k_n): eta_s = alpha_t sqrt(m* k_s)
-        gx = ks * hx + eta * tx
-        gy = ks * hy + eta * ty
-        gz = ks * hz + eta * tz
-        g2 = gx * gx + gy * gy + gz * gz
-        cap = mu * fel
-        if g2 > cap * cap:
-            # sliding: the tangential force is mu times the elastic normal force, along the
-            # trial force; the spring is reset to hold all of it (no dashpot while sliding)
-            sc = cap / math.sqrt(g2)
-            gx *= sc
-            gy *= sc
-            gz *= sc
-            if ks > 0.0:
-                hx = gx / ks
-                hy = gy / ks
-                hz = gz / ks
+        hx, hy, hz = h[k, 0], h[k, 1], h[k, 2]
+    else:
+        hx, hy, hz = 0.0, 0.0, 0.0
+    fx, fy, fz, gx, gy, gz, dis_n, work_t, hx, hy, hz = _hertz(
+        nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt, hx, hy, hz, tangent)
+    if tangent:
         h[k, 0] = hx
         h[k, 1] = hy
         h[k, 2] = hz
-        work_t = (gx * wx + gy * wy + gz * wz) * dt
-        fx += gx
-        fy += gy
-        fz += gz
-        return fx, fy, fz, gx, gy, gz, dis_n, work_t
-    return fx, fy, fz, 0.0, 0.0, 0.0, dis_n, 0.0
+    return fx, fy, fz, gx, gy, gz, dis_n, work_t
 
 
 # ----------------------------------------------------------------------------------------
@@ -242,7 +254,7 @@ def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstar
                         continue
                     c2 = z2 + nz * (x2 + nx * y2)
                     for b in range(max(cell_start[c2], a + 1), cell_start[c2 + 1]):
-                        j = np.uint64(b) if fill else np.uint64(order[b])  # (unsigned: see _pair)
+                        j = np.uint64(b) if fill else np.uint64(order[b])  # (unsigned: see pair_forces)
                         ddx = pos[j, 0] - xi
                         ddy = pos[j, 1] - yi
                         ddz = pos[j, 2] - zi
@@ -548,129 +560,326 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
 # ----------------------------------------------------------------------------------------
 # forces
 
+# The pair pass evaluates its touching pairs in batches: a run of rows is walked, each touching
+# pair's inputs are gathered into structure-of-arrays buffers (field f of lane q at
+# G[f * BST + q]), and _batch evaluates the lanes in one loop that LLVM vectorises (4 contacts
+# per AVX2 instruction).  A contact is a long chain of dependent square roots and divisions;
+# one at a time it leaves the FP units waiting (measured on the 25k bed: 73 ns a contact one at
+# a time, 25 in the batch).  BST is a compile-time constant, so that LLVM sees that the fields
+# do not overlap, and not a power of two, so that the 33 fields do not share L1 cache sets.
+BATCH = 256  # lanes of a batch, and entries (touching pairs, gathered or cross) of a flush
+BST = 264
+NGF = 33  # gathered fields: d (3), ri, rj, mi, mj, v (3), u (3), w_i (3), w_j (3), dw_i (3),
+#           dw_j (3), est, ktr, alpha_n, alpha_t, mu, history (3)
+NOF = 14  # results: force on i (3), n x g (3), ci, cj, dissipation normal, tangential,
+#           overlap / smaller radius, history (3) (the xc columns, then the history)
+
+
 @njit(inline="always", **JITF)
-def _row(i, pos, vel, omg, dv, dw, rad, mass, tangent):
-    """Row i's values for _pair, loaded once per row (a tuple: Numba's inliner takes no more
-    than about twenty arguments)."""
-    u = np.uint64(i)  # (unsigned: see _pair)
+def _gather(G, q, i, j, k, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, tangent):
+    """Lane q of a batch: pair k of row i with grain j (unsigned indices; the distance vector is
+    written by the caller, which has it from the touch test)."""
+    G[3 * BST + q] = rad[i]
+    G[4 * BST + q] = rad[j]
+    G[5 * BST + q] = mass[i]
+    G[6 * BST + q] = mass[j]
+    vx = vel[j, 0] - vel[i, 0]
+    vy = vel[j, 1] - vel[i, 1]
+    vz = vel[j, 2] - vel[i, 2]
+    G[7 * BST + q] = vx
+    G[8 * BST + q] = vy
+    G[9 * BST + q] = vz
+    G[10 * BST + q] = vx + dv[j, 0] - dv[i, 0]
+    G[11 * BST + q] = vy + dv[j, 1] - dv[i, 1]
+    G[12 * BST + q] = vz + dv[j, 2] - dv[i, 2]
+    a = np.uint64(mat[i])
+    b = np.uint64(mat[j])
+    G[25 * BST + q] = est[a, b]
+    G[26 * BST + q] = ktr[a, b]
+    G[27 * BST + q] = alph[a, b, 0]
+    G[28 * BST + q] = alph[a, b, 2]
+    G[29 * BST + q] = mu[a, b]
     if tangent:
-        return (pos[u, 0], pos[u, 1], pos[u, 2], rad[u], mass[u], vel[u, 0], vel[u, 1], vel[u, 2],
-                dv[u, 0], dv[u, 1], dv[u, 2], omg[u, 0], omg[u, 1], omg[u, 2], dw[u, 0], dw[u, 1], dw[u, 2])
-    return (pos[u, 0], pos[u, 1], pos[u, 2], rad[u], mass[u], vel[u, 0], vel[u, 1], vel[u, 2],
-            dv[u, 0], dv[u, 1], dv[u, 2], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        G[13 * BST + q] = omg[i, 0]
+        G[14 * BST + q] = omg[i, 1]
+        G[15 * BST + q] = omg[i, 2]
+        G[16 * BST + q] = omg[j, 0]
+        G[17 * BST + q] = omg[j, 1]
+        G[18 * BST + q] = omg[j, 2]
+        G[19 * BST + q] = dw[i, 0]
+        G[20 * BST + q] = dw[i, 1]
+        G[21 * BST + q] = dw[i, 2]
+        G[22 * BST + q] = dw[j, 0]
+        G[23 * BST + q] = dw[j, 1]
+        G[24 * BST + q] = dw[j, 2]
+        G[30 * BST + q] = hist[k, 0]
+        G[31 * BST + q] = hist[k, 1]
+        G[32 * BST + q] = hist[k, 2]
 
 
-@njit(inline="always", **JITF)
-def _pair(k, j, row, mti, pos, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, dt, tangent):
-    """One listed pair (i, j) seen from row i (row = _row(i, ...), mti = mat[i]): (touching,
-    force on i, n x g, the lever arms ci and cj, the normal and tangential dissipation, the
-    overlap over the smaller radius).  A pair that does not touch has its history cleared."""
-    xi, yi, zi, ri, mi, vi0, vi1, vi2, ui0, ui1, ui2, oi0, oi1, oi2, wi0, wi1, wi2 = row
-    # unsigned copies of the indices: numba wraps every signed index (a negative one counts
-    # from the end), an unsigned one goes straight to the address (measured: ~8 % of a step)
-    uk = np.uint64(k)
-    uj = np.uint64(j)
-    umi = np.uint64(mti)
-    dx = pos[uj, 0] - xi
-    dy = pos[uj, 1] - yi
-    dz = pos[uj, 2] - zi
-    rj = rad[uj]
-    rs = ri + rj
-    d2 = dx * dx + dy * dy + dz * dz
-    if d2 >= rs * rs:
+@njit(**JITF)
+def _batch(m, G, O, dt, tangent):
+    """Evaluate lanes 0..m-1 of a gathered batch G into O (fields: NGF, NOF).  One contact
+    point in the middle of the overlap: lever arms ci + cj = distance, so that contact moments
+    balance and angular momentum is conserved."""
+    for q in range(m):
+        dx = G[q]
+        dy = G[BST + q]
+        dz = G[2 * BST + q]
+        ri = G[3 * BST + q]
+        rj = G[4 * BST + q]
+        mi = G[5 * BST + q]
+        mj = G[6 * BST + q]
+        rs = ri + rj
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        inv = 1.0 / dist
+        nx = dx * inv
+        ny = dy * inv
+        nz = dz * inv
+        dn = rs - dist
+        r_over = dn / min(ri, rj)
+        reff = ri * rj / rs
+        meff = mi * mj / (mi + mj)
+        vx = G[7 * BST + q]
+        vy = G[8 * BST + q]
+        vz = G[9 * BST + q]
+        ux = G[10 * BST + q]
+        uy = G[11 * BST + q]
+        uz = G[12 * BST + q]
+        ci = ri - 0.5 * dn
+        cj = rj - 0.5 * dn
+        hx = 0.0
+        hy = 0.0
+        hz = 0.0
         if tangent:
-            hist[uk, 0] = 0.0
-            hist[uk, 1] = 0.0
-            hist[uk, 2] = 0.0
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    dist = math.sqrt(d2)
-    inv = 1.0 / dist
-    nx = dx * inv
-    ny = dy * inv
-    nz = dz * inv
-    dn = rs - dist
-    r_over = dn / min(ri, rj)
-    mj = mass[uj]
-    reff = ri * rj / rs
-    meff = mi * mj / (mi + mj)
-    vx = vel[uj, 0] - vi0
-    vy = vel[uj, 1] - vi1
-    vz = vel[uj, 2] - vi2
-    ux = vx + dv[uj, 0] - ui0
-    uy = vy + dv[uj, 1] - ui1
-    uz = vz + dv[uj, 2] - ui2
-    # one contact point in the middle of the overlap: lever arms ci + cj = distance,
-    # so contact moments balance and angular momentum is conserved
-    ci = ri - 0.5 * dn
-    cj = rj - 0.5 * dn
-    if tangent:
-        # contact point velocities: i at +ci n, j at -cj n
-        wx = -cj * omg[uj, 0] - ci * oi0
-        wy = -cj * omg[uj, 1] - ci * oi1
-        wz = -cj * omg[uj, 2] - ci * oi2
-        vx += wy * nz - wz * ny
-        vy += wz * nx - wx * nz
-        vz += wx * ny - wy * nx
-        wx -= cj * dw[uj, 0] + ci * wi0
-        wy -= cj * dw[uj, 1] + ci * wi1
-        wz -= cj * dw[uj, 2] + ci * wi2
-        ux += wy * nz - wz * ny
-        uy += wz * nx - wx * nz
-        uz += wx * ny - wy * nx
-    mtj = np.uint64(mat[uj])
-    fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
-        nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[umi, mtj], ktr[umi, mtj],
-        alph[umi, mtj, 0], alph[umi, mtj, 2], mu[umi, mtj], dt, hist, uk, tangent)
-    cx = 0.0
-    cy = 0.0
-    cz = 0.0
-    if tangent:
-        cx = ny * gz - nz * gy
-        cy = nz * gx - nx * gz
-        cz = nx * gy - ny * gx
-    return True, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over
+            # contact point velocities: i at +ci n, j at -cj n
+            wx = -cj * G[16 * BST + q] - ci * G[13 * BST + q]
+            wy = -cj * G[17 * BST + q] - ci * G[14 * BST + q]
+            wz = -cj * G[18 * BST + q] - ci * G[15 * BST + q]
+            vx += wy * nz - wz * ny
+            vy += wz * nx - wx * nz
+            vz += wx * ny - wy * nx
+            wx -= cj * G[22 * BST + q] + ci * G[19 * BST + q]
+            wy -= cj * G[23 * BST + q] + ci * G[20 * BST + q]
+            wz -= cj * G[24 * BST + q] + ci * G[21 * BST + q]
+            ux += wy * nz - wz * ny
+            uy += wz * nx - wx * nz
+            uz += wx * ny - wy * nx
+            hx = G[30 * BST + q]
+            hy = G[31 * BST + q]
+            hz = G[32 * BST + q]
+        fx, fy, fz, gx, gy, gz, dsn, dst, hx, hy, hz = _hertz(
+            nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, G[25 * BST + q], G[26 * BST + q],
+            G[27 * BST + q], G[28 * BST + q], G[29 * BST + q], dt, hx, hy, hz, tangent)
+        O[q] = fx
+        O[BST + q] = fy
+        O[2 * BST + q] = fz
+        O[3 * BST + q] = ny * gz - nz * gy
+        O[4 * BST + q] = nz * gx - nx * gz
+        O[5 * BST + q] = nx * gy - ny * gx
+        O[6 * BST + q] = ci
+        O[7 * BST + q] = cj
+        O[8 * BST + q] = dsn
+        O[9 * BST + q] = dst
+        O[10 * BST + q] = r_over
+        O[11 * BST + q] = hx
+        O[12 * BST + q] = hy
+        O[13 * BST + q] = hz
+
+
+@njit(**JITF)
+def _xflush(m, G, O, E, xc, xk, hist, dt, tangent):
+    """Evaluate a batch of cross pairs (E[2, q]: the slot of lane q) into their slots."""
+    _batch(m, G, O, dt, tangent)
+    for q in range(m):
+        s = np.uint64(E[2, q])
+        for c in range(11):
+            xc[s, c] = O[c * BST + q]
+        if tangent:
+            k = np.uint64(xk[s])
+            hist[k, 0] = O[11 * BST + q]
+            hist[k, 1] = O[12 * BST + q]
+            hist[k, 2] = O[13 * BST + q]
 
 
 @njit(parallel=True, **JITF)
-def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, est, ktr, alph, mu, dt, tangent):
-    """Phase 1 of the threaded pair pass (pair_forces): every cross pair into its slot of xc,
-    in parallel over the slots.  A kernel of its own, so that a cold start compiles it beside
-    pair_forces (cratersim/precompile.py)."""
+def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent,
+                 est, ktr, alph, mu, dt, tangent):
+    """Phase 1 of the threaded pair pass (pair_forces): every cross pair into its slot of xc
+    (column 10 = -1: the pair does not touch), in batches, the slots cut into as many runs as
+    there are batch buffers, in parallel.  A kernel of its own, so that a cold start compiles
+    it beside pair_forces (cratersim/precompile.py)."""
     n = pos.shape[0]
-    for s in prange(trs[n]):
-        k = np.uint64(xk[s])
-        i = np.uint64(xr[s])
-        touch, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over = _pair(
-            k, nj[k], _row(i, pos, vel, omg, dv, dw, rad, mass, tangent), mat[i], pos, vel, omg, dv, dw, rad,
-            mass, mat, hist, est, ktr, alph, mu, dt, tangent)
-        xc[s, 10] = r_over if touch else -1.0
-        if touch:
-            xc[s, 0] = fx
-            xc[s, 1] = fy
-            xc[s, 2] = fz
-            xc[s, 3] = cx
-            xc[s, 4] = cy
-            xc[s, 5] = cz
-            xc[s, 6] = ci
-            xc[s, 7] = cj
-            xc[s, 8] = dsn
-            xc[s, 9] = dst
+    ns = trs[n]
+    nr = batg.shape[0]
+    for r in prange(nr):
+        G = batg[r]
+        O = bato[r]
+        E = bent[r]
+        m = 0
+        for s in range(r * ns // nr, (r + 1) * ns // nr):
+            us = np.uint64(s)
+            k = np.uint64(xk[us])
+            i = np.uint64(xr[us])
+            j = np.uint64(nj[k])
+            dx = pos[j, 0] - pos[i, 0]
+            dy = pos[j, 1] - pos[i, 1]
+            dz = pos[j, 2] - pos[i, 2]
+            rs = rad[i] + rad[j]
+            if dx * dx + dy * dy + dz * dz >= rs * rs:
+                xc[us, 10] = -1.0
+                if tangent:
+                    hist[k, 0] = 0.0
+                    hist[k, 1] = 0.0
+                    hist[k, 2] = 0.0
+                continue
+            uq = np.uint64(m)
+            G[uq] = dx
+            G[BST + uq] = dy
+            G[2 * BST + uq] = dz
+            _gather(G, uq, i, j, k, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, tangent)
+            E[2, uq] = s
+            m += 1
+            if m == BATCH:
+                _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
+                m = 0
+        _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
+
+
+@njit(**JITF)
+def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl,
+           dt, g, tangent, ghosts):
+    """Sum a batch into the rows and columns of the pair pass (pair_forces), in entry order:
+    evaluate the nl gathered lanes, write their histories, then add the ne entries (E[0, e]:
+    the row, E[1, e]: the lane, or -1 - the cross slot); rows cur..upto-1 are complete after
+    this one and get their totals; the open row's partial sums stay in R.  Returns upto."""
+    if nl > 0:
+        _batch(nl, G, O, dt, tangent)
+        if tangent:
+            for q in range(nl):
+                k = np.uint64(E[2, q])
+                hist[k, 0] = O[11 * BST + q]
+                hist[k, 1] = O[12 * BST + q]
+                hist[k, 2] = O[13 * BST + q]
+    fxi = R[0]
+    fyi = R[1]
+    fzi = R[2]
+    txi = R[3]
+    tyi = R[4]
+    tzi = R[5]
+    dn_max = R[6]
+    dis_n = R[7]
+    dis_t = R[8]
+    for e in range(ne + 1):
+        ue = np.uint64(e)
+        i = upto if e == ne else E[0, ue]
+        while cur < i:
+            # row cur is complete: its own pairs and (rows before it) its column
+            u = np.uint64(cur)
+            frc[u, 0] = fxi + colf[u, 0]
+            frc[u, 1] = fyi + colf[u, 1]
+            frc[u, 2] = (fzi - mass[u] * g) + colf[u, 2]
+            if tangent:
+                trq[u, 0] = txi + colt[u, 0]
+                trq[u, 1] = tyi + colt[u, 1]
+                trq[u, 2] = tzi + colt[u, 2]
+            acc[u, 0] += dis_n
+            acc[u, 1] += dis_t
+            ovl[u] = dn_max
+            fxi = 0.0
+            fyi = 0.0
+            fzi = 0.0
+            txi = 0.0
+            tyi = 0.0
+            tzi = 0.0
+            dn_max = 0.0
+            dis_n = 0.0
+            dis_t = 0.0
+            cur += 1
+        if e == ne:
+            break
+        c = E[1, ue]
+        if c >= 0:
+            q = np.uint64(c)
+            fx = O[q]
+            fy = O[BST + q]
+            fz = O[2 * BST + q]
+            cx = O[3 * BST + q]
+            cy = O[4 * BST + q]
+            cz = O[5 * BST + q]
+            ci = O[6 * BST + q]
+            dsn = O[8 * BST + q]
+            dst = O[9 * BST + q]
+            r_over = O[10 * BST + q]
+            uj = np.uint64(nj[np.uint64(E[2, q])])
+            colf[uj, 0] -= fx
+            colf[uj, 1] -= fy
+            colf[uj, 2] -= fz
+            if tangent:
+                cj = O[7 * BST + q]
+                colt[uj, 0] += cj * cx  # the torque on j
+                colt[uj, 1] += cj * cy
+                colt[uj, 2] += cj * cz
+        else:
+            sl = np.uint64(-1 - c)
+            fx = xc[sl, 0]
+            fy = xc[sl, 1]
+            fz = xc[sl, 2]
+            cx = xc[sl, 3]
+            cy = xc[sl, 4]
+            cz = xc[sl, 5]
+            ci = xc[sl, 6]
+            dsn = xc[sl, 8]
+            dst = xc[sl, 9]
+            r_over = xc[sl, 10]
+            uj = np.uint64(nj[np.uint64(xk[sl])])
+        fxi += fx
+        fyi += fy
+        fzi += fz
+        if r_over > dn_max:
+            dn_max = r_over
+        if ghosts:
+            w = own[np.uint64(i)] + own[uj]
+            if w != 2:
+                # MPI: a pair across a cut is computed on both ranks (half each); a pair of
+                # two ghosts is someone else's
+                dsn *= 0.5 * w
+                dst *= 0.5 * w
+        dis_n += dsn
+        dis_t += dst
+        if tangent:
+            txi += ci * cx
+            tyi += ci * cy
+            tzi += ci * cz
+    R[0] = fxi
+    R[1] = fyi
+    R[2] = fzi
+    R[3] = txi
+    R[4] = tyi
+    R[5] = tzi
+    R[6] = dn_max
+    R[7] = dis_n
+    R[8] = dis_t
+    return cur
 
 
 @njit(parallel=True, **JITF)
 def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
+                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
     """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
     (this is where forces are zeroed), and adds each pair's reaction to j's column sum.
 
-    direct (one thread): the rows run in order and j's reaction goes straight into its column
-    sum colf/colt[j], complete when row j is reached (every row < j is done).
+    direct (one thread): the rows run in order and j's reaction goes into its column sum
+    colf/colt[j], complete when row j is reached (every row < j is done).
     Otherwise the rows are cut into nblocks(n) blocks run in parallel, each in order.  Phase 1
     (cross_forces, called first) evaluates the cross pairs (j in a later block) into their
-    slots xc, in parallel over the slots; phase 2 (here) starts each column sum from its cross slots (rows of earlier blocks, in row
-    order), then runs the block's rows as the direct mode does, reading cross pairs back from
-    their slots.  Every column and row sum thus adds the same terms in the same order as the
-    direct mode: results are bitwise the same on any number of threads.
+    slots xc, in parallel; phase 2 (here) starts each column sum from its cross slots (rows of
+    earlier blocks, in row order), then runs the block's rows as the direct mode does, reading
+    cross pairs back from their slots.  Every column and row sum thus adds the same terms in
+    the same order as the direct mode: results are bitwise the same on any number of threads.
+    Within a block the touching pairs are evaluated in batches (_batch, _flush): the walk
+    gathers them in row order and a flush sums them in that order.  Each block has its batch
+    buffers (batg, bato, bent, bsum: as many as nblocks(n)).
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
     relative overlap (-1: the pair does not touch).
     (No max reduction over the rows here: Numba 0.68's parfor pass fails on it in this loop
@@ -706,78 +915,62 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 colt[j, 0] = tx
                 colt[j, 1] = ty
                 colt[j, 2] = tz
+        G = batg[blk]
+        O = bato[blk]
+        E = bent[blk]
+        R = bsum[blk]
+        for c in range(9):
+            R[c] = 0.0
+        # indices loaded from memory are made unsigned: numba wraps every signed index (a
+        # negative one counts from the end), an unsigned one goes straight to the address
+        # (measured: ~8 % of a step)
+        ne = 0  # entries (touching pairs) since the last flush
+        nl = 0  # of which gathered into lanes (the others are cross pairs)
+        cur = lo  # the first row without its total
         for i in range(lo, hi):
-            fxi = 0.0
-            fyi = 0.0
-            fzi = 0.0
-            txi = 0.0
-            tyi = 0.0
-            tzi = 0.0
-            dn_max = 0.0
-            dis_n = 0.0
-            dis_t = 0.0
             ui = np.uint64(i)
-            mi = mass[ui]
-            oi = own[ui]
-            mti = mat[ui]
-            row = _row(ui, pos, vel, omg, dv, dw, rad, mass, tangent)
-            for k in range(nstart[i], nstart[i + 1]):
+            xi = pos[ui, 0]
+            yi = pos[ui, 1]
+            zi = pos[ui, 2]
+            ri = rad[ui]
+            for k in range(nstart[ui], nstart[ui + 1]):
                 uk = np.uint64(k)
                 j = nj[uk]
                 if j >= hi:
-                    sl = np.uint64(trk[uk])
-                    r_over = xc[sl, 10]
-                    if r_over < 0.0:
+                    sl = trk[uk]
+                    if xc[np.uint64(sl), 10] < 0.0:
                         continue
-                    fx = xc[sl, 0]
-                    fy = xc[sl, 1]
-                    fz = xc[sl, 2]
-                    cx = xc[sl, 3]
-                    cy = xc[sl, 4]
-                    cz = xc[sl, 5]
-                    ci = xc[sl, 6]
-                    dsn = xc[sl, 8]
-                    dst = xc[sl, 9]
+                    E[0, ne] = i
+                    E[1, ne] = -1 - sl
                 else:
-                    touch, fx, fy, fz, cx, cy, cz, ci, cj, dsn, dst, r_over = _pair(
-                        k, j, row, mti, pos, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, dt, tangent)
-                    if not touch:
-                        continue
                     uj = np.uint64(j)
-                    colf[uj, 0] -= fx
-                    colf[uj, 1] -= fy
-                    colf[uj, 2] -= fz
-                    if tangent:
-                        colt[uj, 0] += cj * cx  # the torque on j
-                        colt[uj, 1] += cj * cy
-                        colt[uj, 2] += cj * cz
-                fxi += fx
-                fyi += fy
-                fzi += fz
-                if r_over > dn_max:
-                    dn_max = r_over
-                w = oi + own[np.uint64(j)] if ghosts else 2
-                if w != 2:
-                    # MPI: a pair across a cut is computed on both ranks (half each); a pair of
-                    # two ghosts is someone else's
-                    dsn *= 0.5 * w
-                    dst *= 0.5 * w
-                dis_n += dsn
-                dis_t += dst
-                if tangent:
-                    txi += ci * cx
-                    tyi += ci * cy
-                    tzi += ci * cz
-            frc[ui, 0] = fxi + colf[ui, 0]
-            frc[ui, 1] = fyi + colf[ui, 1]
-            frc[ui, 2] = (fzi - mi * g) + colf[ui, 2]
-            if tangent:
-                trq[ui, 0] = txi + colt[ui, 0]
-                trq[ui, 1] = tyi + colt[ui, 1]
-                trq[ui, 2] = tzi + colt[ui, 2]
-            acc[ui, 0] += dis_n
-            acc[ui, 1] += dis_t
-            ovl[ui] = dn_max
+                    dx = pos[uj, 0] - xi
+                    dy = pos[uj, 1] - yi
+                    dz = pos[uj, 2] - zi
+                    rs = ri + rad[uj]
+                    if dx * dx + dy * dy + dz * dz >= rs * rs:
+                        if tangent:
+                            hist[uk, 0] = 0.0
+                            hist[uk, 1] = 0.0
+                            hist[uk, 2] = 0.0
+                        continue
+                    ul = np.uint64(nl)
+                    G[ul] = dx
+                    G[BST + ul] = dy
+                    G[2 * BST + ul] = dz
+                    _gather(G, ul, ui, uj, uk, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, tangent)
+                    E[2, ul] = k
+                    E[0, ne] = i
+                    E[1, ne] = nl
+                    nl += 1
+                ne += 1
+                if ne == BATCH:
+                    cur = _flush(ne, nl, cur, i, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc,
+                                 ovl, dt, g, tangent, ghosts)
+                    ne = 0
+                    nl = 0
+        _flush(ne, nl, cur, hi, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
+               tangent, ghosts)
 
 
 @njit(parallel=True, **JITF)
@@ -788,7 +981,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, w
     mask = ip[5]
     Lx, Ly, Lz = fp_[7], fp_[8], fp_[9]
     for s in prange(wnum[0]):
-        i = np.uint64(wgrain[s])  # (unsigned: see _pair)
+        i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
         ri = rad[i]
         mi = mass[i]
         m = mat[i]
@@ -974,7 +1167,7 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
     h = 0.5 * dt
     mx = 0.0
     for i in prange(n):
-        u = np.uint64(i)  # (unsigned: see _pair)
+        u = np.uint64(i)  # (unsigned: see pair_forces)
         a = h * invm[u]
         b = h * invI[u] if tangent else 0.0
         if mode != KICK_DRIFT:
@@ -1031,7 +1224,7 @@ def _max_of(a):
 
 @njit(**JIT)
 def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
-                   nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
+                   nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
                    bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                    bf, bt, bdis, bacc, bovl,
                    est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip):
@@ -1042,10 +1235,10 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, w
     # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
     direct = (ip[6] & 2) != 0
     if not direct:
-        cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, est, ktr, alph, mu, dt,
-                     tangent)
+        cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
+                     alph, mu, dt, tangent)
     pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
+                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
     if ip[5] != 0:
         wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
                     estw, ktrw, alphw, muw, dt, tangent)
@@ -1092,7 +1285,7 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, w
 def advance(nsteps, resume,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
-            nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
+            nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, bvel, bomg, bfrc, btrq, brad, bmass, binvm, binvI, bmat, bxref, bdv, bdw,
             bstart, bcand, bhist, bf, bt, bdis, bacc, bovl, bold_start, bold_cand, bold_hist, mark,
@@ -1127,7 +1320,7 @@ def advance(nsteps, resume,
                 bxref[b, d] = bpos[b, d]
         fp_[0] = 0.0
         compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
-                       nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
+                       nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
                        bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                        bf, bt, bdis, bacc, bovl,
                        est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
@@ -1186,7 +1379,7 @@ def advance(nsteps, resume,
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
         m = compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
-                           nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt,
+                           nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
                            bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
                            bf, bt, bdis, bacc, bovl,
                            est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)

@@ -57,6 +57,14 @@ class State:
         # (the list build uses tmp and itmp one after the other, never at once)
         self.itmp = self.colf.reshape(-1).view(np.int64)[:n]
         self.mark = np.full(n, -1, np.int32)
+        # the pair pass's batch buffers, one set per row block (kernels.pair_forces): a fixed
+        # 106 kB a block, 2 to 16 blocks
+        from .kernels import BATCH, BST, NGF, NOF, nblocks
+        nbk = int(nblocks(n))
+        self.batg = np.zeros((nbk, NGF * BST), f)
+        self.bato = np.zeros((nbk, NOF * BST), f)
+        self.bent = np.zeros((nbk, 3, BATCH), np.int32)
+        self.bsum = np.zeros((nbk, 9), f)
         # pair list
         self.nstart = np.zeros(n + 1, np.int32)
         self.trs = np.zeros(n + 1, np.int32)

@@ -87,8 +87,11 @@ def test_no_grain_lost_or_duplicated_over_many_migrations(tmp_path):
     assert int(b["migrated"]) > 100
     assert np.array_equal(b["pid"], np.arange(400))
     assert np.all(np.isfinite(b["pos"]))
-    # fast grains in a dilute gas: chaos grows faster, but 8000 steps are still round-off
-    assert np.abs(a["pos"] - b["pos"]).max() < 1e-6
+    # fast grains in a dilute gas: every collision amplifies the round-off of the other sum
+    # order across the cut (5.9e-6 m after 8000 steps on one CPU, under 1e-6 on another; the
+    # same on both for stops 4 and 5's kernels), while a force lost or doubled at the cut
+    # changes whole collisions (deviations of the order of a radius): 0.1 radius tells them apart
+    assert np.abs(a["pos"] - b["pos"]).max() < 1e-4
 
 
 def test_failing_rank_aborts_the_job(tmp_path):
