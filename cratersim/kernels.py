@@ -576,9 +576,9 @@ NOF = 14  # results: force on i (3), n x g (3), ci, cj, dissipation normal, tang
 
 
 @njit(inline="always", **JITF)
-def _gather(G, q, i, j, k, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, tangent):
-    """Lane q of a batch: pair k of row i with grain j (unsigned indices; the distance vector is
-    written by the caller, which has it from the touch test)."""
+def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
+    """Lane q of a batch: the pair of grains i and j (unsigned indices; the distance vector and
+    the history are written by the walk, which has them)."""
     G[3 * BST + q] = rad[i]
     G[4 * BST + q] = rad[j]
     G[5 * BST + q] = mass[i]
@@ -612,9 +612,15 @@ def _gather(G, q, i, j, k, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alp
         G[22 * BST + q] = dw[j, 0]
         G[23 * BST + q] = dw[j, 1]
         G[24 * BST + q] = dw[j, 2]
-        G[30 * BST + q] = hist[k, 0]
-        G[31 * BST + q] = hist[k, 1]
-        G[32 * BST + q] = hist[k, 2]
+
+
+@njit(**JITF)
+def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
+    """Gather lanes 0..m-1 (E[3, q], E[4, q]: the grains i and j of lane q)."""
+    for q in range(m):
+        uq = np.uint64(q)
+        _gather(G, uq, np.uint64(E[3, uq]), np.uint64(E[4, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr, alph,
+                mu, tangent)
 
 
 @njit(**JITF)
@@ -718,6 +724,8 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
         E = bent[r]
         m = 0
         for s in range(r * ns // nr, (r + 1) * ns // nr):
+            # every slot is written to lane m, which the next one overwrites if the pair does
+            # not touch (no branch: whether a listed pair touches is a coin flip for the CPU)
             us = np.uint64(s)
             k = np.uint64(xk[us])
             i = np.uint64(xr[us])
@@ -726,23 +734,28 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
             dy = pos[j, 1] - pos[i, 1]
             dz = pos[j, 2] - pos[i, 2]
             rs = rad[i] + rad[j]
-            if dx * dx + dy * dy + dz * dz >= rs * rs:
-                xc[us, 10] = -1.0
-                if tangent:
-                    hist[k, 0] = 0.0
-                    hist[k, 1] = 0.0
-                    hist[k, 2] = 0.0
-                continue
-            uq = np.uint64(m)
-            G[uq] = dx
-            G[BST + uq] = dy
-            G[2 * BST + uq] = dz
-            _gather(G, uq, i, j, k, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, tangent)
-            E[2, uq] = s
-            m += 1
+            ul = np.uint64(m)
+            G[ul] = dx
+            G[BST + ul] = dy
+            G[2 * BST + ul] = dz
+            E[2, ul] = s
+            E[3, ul] = i
+            E[4, ul] = j
+            if tangent:
+                # the history goes with the lane; a pair that does not touch keeps it cleared
+                G[30 * BST + ul] = hist[k, 0]
+                G[31 * BST + ul] = hist[k, 1]
+                G[32 * BST + ul] = hist[k, 2]
+                hist[k, 0] = 0.0
+                hist[k, 1] = 0.0
+                hist[k, 2] = 0.0
+            xc[us, 10] = -1.0
+            m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
             if m == BATCH:
+                _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
                 _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
                 m = 0
+        _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
         _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
 
 
@@ -750,8 +763,9 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
 def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl,
            dt, g, tangent, ghosts):
     """Sum a batch into the rows and columns of the pair pass (pair_forces), in entry order:
-    evaluate the nl gathered lanes, write their histories, then add the ne entries (E[0, e]:
-    the row, E[1, e]: the lane, or -1 - the cross slot); rows cur..upto-1 are complete after
+    evaluate the nl gathered lanes (E[2, q]: the pair, E[4, q]: its grain j), write their
+    histories, then add the ne entries (E[0, e]: the row, E[1, e]: the lane, or -1 - the cross
+    slot); rows cur..upto-1 are complete after
     this one and get their totals; the open row's partial sums stay in R.  Returns upto."""
     if nl > 0:
         _batch(nl, G, O, dt, tangent)
@@ -811,7 +825,7 @@ def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, col
             dsn = O[8 * BST + q]
             dst = O[9 * BST + q]
             r_over = O[10 * BST + q]
-            uj = np.uint64(nj[np.uint64(E[2, q])])
+            uj = np.uint64(E[4, q])
             colf[uj, 0] -= fx
             colf[uj, 1] -= fy
             colf[uj, 2] -= fz
@@ -934,41 +948,49 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             zi = pos[ui, 2]
             ri = rad[ui]
             for k in range(nstart[ui], nstart[ui + 1]):
+                # every pair is written to entry ne (and lane nl), which the next one
+                # overwrites if the pair does not touch (no branch: whether a listed pair
+                # touches is a coin flip for the CPU, measured: 0.7 of 1.8 ms in the walk)
                 uk = np.uint64(k)
                 j = nj[uk]
+                ue = np.uint64(ne)
+                E[0, ue] = i
                 if j >= hi:
                     sl = trk[uk]
-                    if xc[np.uint64(sl), 10] < 0.0:
-                        continue
-                    E[0, ne] = i
-                    E[1, ne] = -1 - sl
+                    E[1, ue] = -1 - sl
+                    ne += 1 if xc[np.uint64(sl), 10] >= 0.0 else 0
                 else:
                     uj = np.uint64(j)
                     dx = pos[uj, 0] - xi
                     dy = pos[uj, 1] - yi
                     dz = pos[uj, 2] - zi
                     rs = ri + rad[uj]
-                    if dx * dx + dy * dy + dz * dz >= rs * rs:
-                        if tangent:
-                            hist[uk, 0] = 0.0
-                            hist[uk, 1] = 0.0
-                            hist[uk, 2] = 0.0
-                        continue
                     ul = np.uint64(nl)
                     G[ul] = dx
                     G[BST + ul] = dy
                     G[2 * BST + ul] = dz
-                    _gather(G, ul, ui, uj, uk, vel, omg, dv, dw, rad, mass, mat, hist, est, ktr, alph, mu, tangent)
                     E[2, ul] = k
-                    E[0, ne] = i
-                    E[1, ne] = nl
-                    nl += 1
-                ne += 1
+                    E[3, ul] = i
+                    E[4, ul] = j
+                    E[1, ue] = nl
+                    if tangent:
+                        # the history goes with the lane; a pair that does not touch keeps it cleared
+                        G[30 * BST + ul] = hist[uk, 0]
+                        G[31 * BST + ul] = hist[uk, 1]
+                        G[32 * BST + ul] = hist[uk, 2]
+                        hist[uk, 0] = 0.0
+                        hist[uk, 1] = 0.0
+                        hist[uk, 2] = 0.0
+                    t = 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
+                    nl += t
+                    ne += t
                 if ne == BATCH:
+                    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
                     cur = _flush(ne, nl, cur, i, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc,
                                  ovl, dt, g, tangent, ghosts)
                     ne = 0
                     nl = 0
+        _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
         _flush(ne, nl, cur, hi, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
                tangent, ghosts)
 

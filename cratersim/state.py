@@ -63,7 +63,7 @@ class State:
         nbk = int(nblocks(n))
         self.batg = np.zeros((nbk, NGF * BST), f)
         self.bato = np.zeros((nbk, NOF * BST), f)
-        self.bent = np.zeros((nbk, 3, BATCH), np.int32)
+        self.bent = np.zeros((nbk, 5, BATCH), np.int32)
         self.bsum = np.zeros((nbk, 9), f)
         # pair list
         self.nstart = np.zeros(n + 1, np.int32)
