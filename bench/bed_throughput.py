@@ -205,7 +205,8 @@ def main(argv=None):
     s = sims["full model"].state
     con.print(f"contacts per grain {2 * sims['full model'].energies()['contacts'] / n:.2f}, "
               f"pairs in the Verlet list per grain {s.nstart[n] / n:.2f}")
-    con.print(f"state arrays: {s.bytes() / n:.0f} bytes per grain; peak RSS growth for the "
+    con.print(f"state arrays: {(s.bytes() - s.fixed_bytes()) / n:.0f} bytes per grain + {s.fixed_bytes() / 1e6:.2f} MB "
+              f"fixed (the pair pass's batch buffers); peak RSS growth for the "
               f"{len(configs)} simulations: {(rss - rss0) * 1024 / (len(configs) * n):.0f} bytes per grain "
               f"(peak RSS {rss / 1024:.0f} MB)")
     return 0
@@ -236,7 +237,8 @@ def sizes(bed, tiles, args):
         for k in sorted({1, numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(k)
             rates[k] = statistics.median(time_run(sim, steps) for _ in range(args.repeat))
-        rows.append((n, steps, rates, sim.state.bytes() / n, 2 * sim.energies()["contacts"] / n))
+        rows.append((n, steps, rates, (sim.state.bytes() - sim.state.fixed_bytes()) / n,
+                     2 * sim.energies()["contacts"] / n))
         del sim
         gc.collect()
     base = rows[0][2]
@@ -245,7 +247,8 @@ def sizes(bed, tiles, args):
     for n, steps, rates, b, c in rows:
         cells = " ".join(f"{r:17.3g} {1e9 / r:9.1f} {base[k] / r:8.2f}" for k, r in rates.items())
         print(f"{n:9d} {steps:6d} {cells} {b:11.0f} {c:14.2f}")
-    print("(vs first: cost per particle-step relative to the smallest bed; flat = 1.00.  The tiled beds are "
+    print("(vs first: cost per particle-step relative to the smallest bed; flat = 1.00.  bytes/grain: the state "
+          "less the fixed batch buffers, at most 1.7 MB.  The tiled beds are "
           "not settled at the seams: compare the contacts at the end)")
     return 0
 

@@ -9,9 +9,16 @@ RATE_2_THREADS_FRICTIONLESS = 3.0e7
 
 
 def bytes_per_grain(tangent: bool, nb: int = 0) -> float:
+    """State bytes per grain, less the fixed batch buffers (State.fixed_bytes)."""
     from .state import State
     n = 2000
-    return State(n, nb, tangent, 1).bytes() / n
+    st = State(n, nb, tangent, 1)
+    return (st.bytes() - st.fixed_bytes()) / n
+
+
+def fixed_bytes(n: int) -> int:
+    from .state import batch_bytes
+    return batch_bytes(n)
 
 
 def derived(deck) -> list[tuple[str, str]]:
@@ -52,7 +59,8 @@ def derived(deck) -> list[tuple[str, str]]:
              ("predicted wall time", f"{steps * n / rate / 3600:.3g} h at {rate:.2g} particle-steps/s "
                                      f"(2 threads, settled bed, bench/bed_throughput.py on the 2-core "
                                      f"development machine; scale by your own rate)"),
-             ("memory estimate", f"{bpg * n / 1e6:.1f} MB ({bpg:.0f} bytes per grain)"),
+             ("memory estimate", f"{(bpg * n + fixed_bytes(n)) / 1e6:.1f} MB ({bpg:.0f} bytes per grain, "
+                                 f"{fixed_bytes(n) / 1e6:.1f} MB fixed)"),
              ("friction and rotation", "on" if tangent else "off (mu = 0: no history, no rotation)"),
              ("gravity", f"{deck.gravity.g:g} m/s^2" if deck.gravity.g > 0 else "off")]
     return rows

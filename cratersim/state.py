@@ -10,6 +10,20 @@ BODY_ARRAYS = ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass", "binvm",
                "bxref", "bacc", "bid", "bdv", "bdw")
 
 
+def batch_buffers(n: int) -> dict:
+    """Shapes and types of the pair pass's batch buffers for n grains (one set per row block):
+    gathered fields, results, entries, the open row's sums."""
+    from .kernels import BATCH, BST, NGF, NOF, nblocks
+    nbk = int(nblocks(n))
+    return {"batg": ((nbk, NGF * BST), np.float64), "bato": ((nbk, NOF * BST), np.float64),
+            "bent": ((nbk, 5, BATCH), np.int32), "bsum": ((nbk, 9), np.float64)}
+
+
+def batch_bytes(n: int) -> int:
+    """Bytes of the batch buffers for n grains: fixed, not per grain (at most 16 blocks)."""
+    return sum(int(np.prod(shape)) * np.dtype(dt).itemsize for shape, dt in batch_buffers(n).values())
+
+
 class State:
     """All arrays the kernels touch.  Capacities grow on demand (lists), never inside a kernel."""
 
@@ -58,13 +72,9 @@ class State:
         self.itmp = self.colf.reshape(-1).view(np.int64)[:n]
         self.mark = np.full(n, -1, np.int32)
         # the pair pass's batch buffers, one set per row block (kernels.pair_forces): a fixed
-        # 106 kB a block, 2 to 16 blocks
-        from .kernels import BATCH, BST, NGF, NOF, nblocks
-        nbk = int(nblocks(n))
-        self.batg = np.zeros((nbk, NGF * BST), f)
-        self.bato = np.zeros((nbk, NOF * BST), f)
-        self.bent = np.zeros((nbk, 5, BATCH), np.int32)
-        self.bsum = np.zeros((nbk, 9), f)
+        # 104 kB a block, 2 to 16 blocks
+        for k, (shape, dtype) in batch_buffers(n).items():
+            setattr(self, k, np.zeros(shape, dtype))
         # pair list
         self.nstart = np.zeros(n + 1, np.int32)
         self.trs = np.zeros(n + 1, np.int32)
@@ -193,6 +203,10 @@ class State:
         for k, v in keep.items():
             if getattr(self, k).shape[0] >= v.shape[0]:
                 getattr(self, k)[: v.shape[0]] = v
+
+    def fixed_bytes(self) -> int:
+        """Bytes of the pair pass's batch buffers: a fixed amount (at most 16 blocks), not per grain."""
+        return batch_bytes(self.n)
 
     def bytes(self) -> int:
         """Bytes held by the state's arrays (an array shared under two names counted once)."""
