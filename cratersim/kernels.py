@@ -616,10 +616,10 @@ def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, ta
 
 @njit(**JITF)
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
-    """Gather lanes 0..m-1 (E[3, q], E[4, q]: the grains i and j of lane q)."""
+    """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
     for q in range(m):
         uq = np.uint64(q)
-        _gather(G, uq, np.uint64(E[3, uq]), np.uint64(E[4, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr, alph,
+        _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr, alph,
                 mu, tangent)
 
 
@@ -695,10 +695,10 @@ def _batch(m, G, O, dt, tangent):
 
 @njit(**JITF)
 def _xflush(m, G, O, E, xc, xk, hist, dt, tangent):
-    """Evaluate a batch of cross pairs (E[2, q]: the slot of lane q) into their slots."""
+    """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots."""
     _batch(m, G, O, dt, tangent)
     for q in range(m):
-        s = np.uint64(E[2, q])
+        s = np.uint64(E[0, q])
         for c in range(11):
             xc[s, c] = O[c * BST + q]
         if tangent:
@@ -738,9 +738,9 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
             G[ul] = dx
             G[BST + ul] = dy
             G[2 * BST + ul] = dz
-            E[2, ul] = s
-            E[3, ul] = i
-            E[4, ul] = j
+            E[0, ul] = s
+            E[1, ul] = i
+            E[2, ul] = j
             if tangent:
                 # the history goes with the lane; a pair that does not touch keeps it cleared
                 G[30 * BST + ul] = hist[k, 0]
@@ -760,21 +760,14 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
 
 
 @njit(**JITF)
-def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl,
-           dt, g, tangent, ghosts):
-    """Sum a batch into the rows and columns of the pair pass (pair_forces), in entry order:
-    evaluate the nl gathered lanes (E[2, q]: the pair, E[4, q]: its grain j), write their
-    histories, then add the ne entries (E[0, e]: the row, E[1, e]: the lane, or -1 - the cross
-    slot); rows cur..upto-1 are complete after
-    this one and get their totals; the open row's partial sums stay in R.  Returns upto."""
+def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts):
+    """Sum a batch into the rows and columns of the pair pass (pair_forces), in lane order:
+    evaluate the nl lanes (E[0, q]: the pair, or -1 - its cross slot, E[1, q], E[2, q]: the
+    grains i and j), add them, a cross pair from its slot, and write the histories back; rows
+    cur..upto-1 are complete after this one and get their totals; the open row's partial sums
+    stay in R.  Returns upto."""
     if nl > 0:
         _batch(nl, G, O, dt, tangent)
-        if tangent:
-            for q in range(nl):
-                k = np.uint64(E[2, q])
-                hist[k, 0] = O[11 * BST + q]
-                hist[k, 1] = O[12 * BST + q]
-                hist[k, 2] = O[13 * BST + q]
     fxi = R[0]
     fyi = R[1]
     fzi = R[2]
@@ -784,9 +777,9 @@ def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, col
     dn_max = R[6]
     dis_n = R[7]
     dis_t = R[8]
-    for e in range(ne + 1):
-        ue = np.uint64(e)
-        i = upto if e == ne else E[0, ue]
+    for e in range(nl + 1):
+        q = np.uint64(e)
+        i = upto if e == nl else E[1, q]
         while cur < i:
             # row cur is complete: its own pairs and (rows before it) its column
             u = np.uint64(cur)
@@ -810,11 +803,11 @@ def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, col
             dis_n = 0.0
             dis_t = 0.0
             cur += 1
-        if e == ne:
+        if e == nl:
             break
-        c = E[1, ue]
-        if c >= 0:
-            q = np.uint64(c)
+        k = E[0, q]
+        uj = np.uint64(E[2, q])
+        if k >= 0:
             fx = O[q]
             fy = O[BST + q]
             fz = O[2 * BST + q]
@@ -825,7 +818,6 @@ def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, col
             dsn = O[8 * BST + q]
             dst = O[9 * BST + q]
             r_over = O[10 * BST + q]
-            uj = np.uint64(E[4, q])
             colf[uj, 0] -= fx
             colf[uj, 1] -= fy
             colf[uj, 2] -= fz
@@ -834,8 +826,12 @@ def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, col
                 colt[uj, 0] += cj * cx  # the torque on j
                 colt[uj, 1] += cj * cy
                 colt[uj, 2] += cj * cz
+                uk = np.uint64(k)
+                hist[uk, 0] = O[11 * BST + q]
+                hist[uk, 1] = O[12 * BST + q]
+                hist[uk, 2] = O[13 * BST + q]
         else:
-            sl = np.uint64(-1 - c)
+            sl = np.uint64(-1 - k)
             fx = xc[sl, 0]
             fy = xc[sl, 1]
             fz = xc[sl, 2]
@@ -846,12 +842,10 @@ def _flush(ne, nl, cur, upto, G, O, E, R, nj, xk, xc, hist, own, mass, colf, col
             dsn = xc[sl, 8]
             dst = xc[sl, 9]
             r_over = xc[sl, 10]
-            uj = np.uint64(nj[np.uint64(xk[sl])])
         fxi += fx
         fyi += fy
         fzi += fz
-        if r_over > dn_max:
-            dn_max = r_over
+        dn_max = r_over if r_over > dn_max else dn_max
         if ghosts:
             w = own[np.uint64(i)] + own[uj]
             if w != 2:
@@ -891,8 +885,8 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     earlier blocks, in row order), then runs the block's rows as the direct mode does, reading
     cross pairs back from their slots.  Every column and row sum thus adds the same terms in
     the same order as the direct mode: results are bitwise the same on any number of threads.
-    Within a block the touching pairs are evaluated in batches (_batch, _flush): the walk
-    gathers them in row order and a flush sums them in that order.  Each block has its batch
+    Within a block the touching pairs are evaluated in batches (_lanes, _batch, _flush): the
+    walk lists them in row order and a flush sums them in that order.  Each block has its batch
     buffers (batg, bato, bent, bsum: as many as nblocks(n)).
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
     relative overlap (-1: the pair does not touch).
@@ -938,8 +932,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         # indices loaded from memory are made unsigned: numba wraps every signed index (a
         # negative one counts from the end), an unsigned one goes straight to the address
         # (measured: ~8 % of a step)
-        ne = 0  # entries (touching pairs) since the last flush
-        nl = 0  # of which gathered into lanes (the others are cross pairs)
+        nl = 0  # lanes (touching pairs) since the last flush
         cur = lo  # the first row without its total
         for i in range(lo, hi):
             ui = np.uint64(i)
@@ -948,31 +941,29 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             zi = pos[ui, 2]
             ri = rad[ui]
             for k in range(nstart[ui], nstart[ui + 1]):
-                # every pair is written to entry ne (and lane nl), which the next one
-                # overwrites if the pair does not touch (no branch: whether a listed pair
-                # touches is a coin flip for the CPU, measured: 0.7 of 1.8 ms in the walk)
+                # every pair is written to lane nl, which the next one overwrites if the pair
+                # does not touch (no branch: whether a listed pair touches is a coin flip for
+                # the CPU, measured: 0.7 of 1.8 ms in the walk).  A cross pair takes a lane
+                # too (its values come from its slot), so that the sums keep the row order.
                 uk = np.uint64(k)
                 j = nj[uk]
-                ue = np.uint64(ne)
-                E[0, ue] = i
+                uj = np.uint64(j)
+                dx = pos[uj, 0] - xi
+                dy = pos[uj, 1] - yi
+                dz = pos[uj, 2] - zi
+                rs = ri + rad[uj]
+                ul = np.uint64(nl)
+                G[ul] = dx
+                G[BST + ul] = dy
+                G[2 * BST + ul] = dz
+                E[1, ul] = i
+                E[2, ul] = j
                 if j >= hi:
                     sl = trk[uk]
-                    E[1, ue] = -1 - sl
-                    ne += 1 if xc[np.uint64(sl), 10] >= 0.0 else 0
+                    E[0, ul] = -1 - sl
+                    nl += 1 if xc[np.uint64(sl), 10] >= 0.0 else 0
                 else:
-                    uj = np.uint64(j)
-                    dx = pos[uj, 0] - xi
-                    dy = pos[uj, 1] - yi
-                    dz = pos[uj, 2] - zi
-                    rs = ri + rad[uj]
-                    ul = np.uint64(nl)
-                    G[ul] = dx
-                    G[BST + ul] = dy
-                    G[2 * BST + ul] = dz
-                    E[2, ul] = k
-                    E[3, ul] = i
-                    E[4, ul] = j
-                    E[1, ue] = nl
+                    E[0, ul] = k
                     if tangent:
                         # the history goes with the lane; a pair that does not touch keeps it cleared
                         G[30 * BST + ul] = hist[uk, 0]
@@ -981,18 +972,14 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                         hist[uk, 0] = 0.0
                         hist[uk, 1] = 0.0
                         hist[uk, 2] = 0.0
-                    t = 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
-                    nl += t
-                    ne += t
-                if ne == BATCH:
+                    nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
+                if nl == BATCH:
                     _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
-                    cur = _flush(ne, nl, cur, i, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc,
-                                 ovl, dt, g, tangent, ghosts)
-                    ne = 0
+                    cur = _flush(nl, cur, i, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
+                                 tangent, ghosts)
                     nl = 0
         _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
-        _flush(ne, nl, cur, hi, G, O, E, R, nj, xk, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
-               tangent, ghosts)
+        _flush(nl, cur, hi, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
 
 
 @njit(parallel=True, **JITF)

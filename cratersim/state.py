@@ -16,7 +16,7 @@ def batch_buffers(n: int) -> dict:
     from .kernels import BATCH, BST, NGF, NOF, nblocks
     nbk = int(nblocks(n))
     return {"batg": ((nbk, NGF * BST), np.float64), "bato": ((nbk, NOF * BST), np.float64),
-            "bent": ((nbk, 5, BATCH), np.int32), "bsum": ((nbk, 9), np.float64)}
+            "bent": ((nbk, 3, BATCH), np.int32), "bsum": ((nbk, 16), np.float64)}  # 9 sums, padded to two cache lines
 
 
 def batch_bytes(n: int) -> int:
