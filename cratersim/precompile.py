@@ -2,7 +2,8 @@
 pairs' kernel, the list rebuild and the integrator while this process compiles the force and
 energy kernels, then the time loop is compiled from the cached parts.  Numba compiles on one
 core; this cuts the wait of the first run after an install or a change of the kernels (the
-25k bed's kernels: 29 s serial, 18 s on 2 cores, measured 2026-12-15).
+25k bed's kernels: 29 s serial, 18 s on 2 cores, measured 2026-12-15; the batched pair pass
+of 2026-12-17 took 48 s against the older code's 70 s, alternating, on a host 2.3x slower).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
