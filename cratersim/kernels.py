@@ -614,6 +614,29 @@ def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, ta
         G[24 * BST + q] = dw[j, 2]
 
 
+@njit(inline="always", **JITF)
+def _put_lane(G, E, ul, dx, dy, dz, tag, i, j):
+    """Lane ul of a batch: the distance vector, the pair (or slot) tag and the grains i, j."""
+    G[ul] = dx
+    G[BST + ul] = dy
+    G[2 * BST + ul] = dz
+    E[0, ul] = tag
+    E[1, ul] = i
+    E[2, ul] = j
+
+
+@njit(inline="always", **JITF)
+def _take_history(G, ul, hist, k):
+    """The history of pair k goes with lane ul; a pair that does not touch keeps it cleared (a
+    touching one gets its new history when the batch is summed)."""
+    G[30 * BST + ul] = hist[k, 0]
+    G[31 * BST + ul] = hist[k, 1]
+    G[32 * BST + ul] = hist[k, 2]
+    hist[k, 0] = 0.0
+    hist[k, 1] = 0.0
+    hist[k, 2] = 0.0
+
+
 @njit(**JITF)
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
     """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
@@ -735,20 +758,9 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
             dz = pos[j, 2] - pos[i, 2]
             rs = rad[i] + rad[j]
             ul = np.uint64(m)
-            G[ul] = dx
-            G[BST + ul] = dy
-            G[2 * BST + ul] = dz
-            E[0, ul] = s
-            E[1, ul] = i
-            E[2, ul] = j
+            _put_lane(G, E, ul, dx, dy, dz, s, i, j)
             if tangent:
-                # the history goes with the lane; a pair that does not touch keeps it cleared
-                G[30 * BST + ul] = hist[k, 0]
-                G[31 * BST + ul] = hist[k, 1]
-                G[32 * BST + ul] = hist[k, 2]
-                hist[k, 0] = 0.0
-                hist[k, 1] = 0.0
-                hist[k, 2] = 0.0
+                _take_history(G, ul, hist, k)
             xc[us, 10] = -1.0
             m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
             if m == BATCH:
@@ -953,25 +965,14 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 dz = pos[uj, 2] - zi
                 rs = ri + rad[uj]
                 ul = np.uint64(nl)
-                G[ul] = dx
-                G[BST + ul] = dy
-                G[2 * BST + ul] = dz
-                E[1, ul] = i
-                E[2, ul] = j
                 if j >= hi:
                     sl = trk[uk]
-                    E[0, ul] = -1 - sl
+                    _put_lane(G, E, ul, dx, dy, dz, -1 - sl, i, j)
                     nl += 1 if xc[np.uint64(sl), 10] >= 0.0 else 0
                 else:
-                    E[0, ul] = k
+                    _put_lane(G, E, ul, dx, dy, dz, k, i, j)
                     if tangent:
-                        # the history goes with the lane; a pair that does not touch keeps it cleared
-                        G[30 * BST + ul] = hist[uk, 0]
-                        G[31 * BST + ul] = hist[uk, 1]
-                        G[32 * BST + ul] = hist[uk, 2]
-                        hist[uk, 0] = 0.0
-                        hist[uk, 1] = 0.0
-                        hist[uk, 2] = 0.0
+                        _take_history(G, ul, hist, uk)
                     nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
                 if nl == BATCH:
                     _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
