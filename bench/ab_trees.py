@@ -6,6 +6,7 @@ so that a loaded host slows both alike.  Prints each tree's rate per round (best
     git worktree add /tmp/base <rev>            # the baseline
     python bench/ab_trees.py /tmp/base .        # baseline first, then this checkout
     python bench/ab_trees.py /tmp/base . --threads 1 --rounds 5
+    python bench/ab_trees.py /tmp/base . --tile 2   # 2 x 2 copies of the bed: 100k grains
 
 Each tree's kernels compile into <tree>/.numba_cache_ab on its first run (a cold compile: the
 first round's first process of a tree takes a minute more).
@@ -24,12 +25,12 @@ BED = HERE.parent.parent / "shared" / "peers" / "liggghts" / "beds" / "bed_stiff
 
 CHILD = r"""
 import sys, time
-tree, thr, bed = sys.argv[1], int(sys.argv[2]), sys.argv[3]
+tree, thr, bed, tile = sys.argv[1], int(sys.argv[2]), sys.argv[3], int(sys.argv[4])
 sys.path.insert(0, tree); sys.path.insert(0, tree + "/bench")
 import numba
 from bed_throughput import build, read_lammps_data
 numba.set_num_threads(thr)
-sim = build(read_lammps_data(bed), 1)
+sim = build(read_lammps_data(bed), tile)
 sim.advance(100)
 t = []
 for _ in range(8):
@@ -39,9 +40,9 @@ print(sim.state.n * 200 / t[0], sim.state.n * 200 / t[len(t) // 2])
 """
 
 
-def rate(tree: Path, threads: int, bed: Path) -> tuple[float, float]:
+def rate(tree: Path, threads: int, bed: Path, tile: int) -> tuple[float, float]:
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tree / ".numba_cache_ab"), PYTHONPATH=str(tree))
-    r = subprocess.run([sys.executable, "-c", CHILD, str(tree), str(threads), str(bed)], env=env,
+    r = subprocess.run([sys.executable, "-c", CHILD, str(tree), str(threads), str(bed), str(tile)], env=env,
                        capture_output=True, text=True, timeout=1800)
     if r.returncode != 0:
         raise SystemExit(f"{tree}: the run failed:\n{r.stderr[-2000:]}")
@@ -56,6 +57,7 @@ def main(argv=None) -> int:
     ap.add_argument("--threads", default="1,2", help="thread counts, comma separated")
     ap.add_argument("--rounds", type=int, default=2)
     ap.add_argument("--bed", type=Path, default=BED, help="LAMMPS data file of a settled bed")
+    ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (2: 100k grains)")
     a = ap.parse_args(argv)
     if not a.bed.exists():
         print(f"no bed file {a.bed}", file=sys.stderr)
@@ -70,7 +72,7 @@ def main(argv=None) -> int:
     for rnd in range(a.rounds):
         for th in threads:
             for k, t in trees.items():
-                best, m = rate(t, th, a.bed)
+                best, m = rate(t, th, a.bed, a.tile)
                 med[(k, th)].append(m)
                 print(f"round {rnd + 1} {th} thread(s) {k:4s}: {best:.3e} best, {m:.3e} median particle-steps/s",
                       flush=True)
