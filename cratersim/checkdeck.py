@@ -16,11 +16,6 @@ def bytes_per_grain(tangent: bool, nb: int = 0) -> float:
     return (st.bytes() - st.fixed_bytes()) / n
 
 
-def fixed_bytes(n: int) -> int:
-    from .state import batch_bytes
-    return batch_bytes(n)
-
-
 def derived(deck) -> list[tuple[str, str]]:
     from .stages.deposit import plan
     rows = []
@@ -53,14 +48,16 @@ def derived(deck) -> list[tuple[str, str]]:
         tangent = deck.contact.friction > 0 or deck.walls.friction > 0
         steps = deck.time.end / lim.dt
     bpg = bytes_per_grain(tangent)
+    from .state import batch_bytes
+    fixed = batch_bytes(n)
     rate = RATE_2_THREADS if tangent else RATE_2_THREADS_FRICTIONLESS
     rows += [("steps to time.end", f"{steps:.4g}"),
              ("particle-steps", f"{steps * n:.3g}"),
              ("predicted wall time", f"{steps * n / rate / 3600:.3g} h at {rate:.2g} particle-steps/s "
                                      f"(2 threads, settled bed, bench/bed_throughput.py on the 2-core "
                                      f"development machine; scale by your own rate)"),
-             ("memory estimate", f"{(bpg * n + fixed_bytes(n)) / 1e6:.1f} MB ({bpg:.0f} bytes per grain, "
-                                 f"{fixed_bytes(n) / 1e6:.1f} MB fixed)"),
+             ("memory estimate", f"{(bpg * n + fixed) / 1e6:.1f} MB ({bpg:.0f} bytes per grain, "
+                                 f"{fixed / 1e6:.1f} MB fixed)"),
              ("friction and rotation", "on" if tangent else "off (mu = 0: no history, no rotation)"),
              ("gravity", f"{deck.gravity.g:g} m/s^2" if deck.gravity.g > 0 else "off")]
     return rows

@@ -16,7 +16,7 @@ Conventions
   trs[j]..trs[j+1], in row order; xk/xr give each slot's pair and row), so that every sum adds
   the same terms in the same order as with one thread (pair_forces).  Only the cross pairs
   (~20 % at 25k grains, fewer for larger beds) are stored: no per-pair force array.
-  The touching pairs are evaluated in batches from gathered buffers (_gather, _batch, _flush),
+  The touching pairs are evaluated in batches from gathered buffers (_lanes, _batch, _flush),
   summed in the order the rows list them.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
   integrated over the contact (model.md sec. 2); carried across rebuilds and re-sorting by
@@ -564,10 +564,10 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
 # pair's inputs are gathered into structure-of-arrays buffers (field f of lane q at
 # G[f * BST + q]), and _batch evaluates the lanes in one loop that LLVM vectorises (4 contacts
 # per AVX2 instruction).  A contact is a long chain of dependent square roots and divisions;
-# one at a time it leaves the FP units waiting (measured on the 25k bed: 73 ns a contact one at
-# a time, 25 in the batch).  BST is a compile-time constant, so that LLVM sees that the fields
+# one at a time it leaves the FP units waiting (measured on the 25k bed, stand-alone: 73 ns a
+# contact one at a time, 25 in the batch).  BST is a compile-time constant, so that LLVM sees that the fields
 # do not overlap, and not a power of two, so that the 33 fields do not share L1 cache sets.
-BATCH = 256  # lanes of a batch, and entries (touching pairs, gathered or cross) of a flush
+BATCH = 256  # lanes of a batch (touching pairs, cross pairs included), summed by one flush
 BST = 264
 NGF = 33  # gathered fields: d (3), ri, rj, mi, mj, v (3), u (3), w_i (3), w_j (3), dw_i (3),
 #           dw_j (3), est, ktr, alpha_n, alpha_t, mu, history (3)
@@ -639,11 +639,14 @@ def _take_history(G, ul, hist, k):
 
 @njit(**JITF)
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
-    """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
+    """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q).  A cross pair's
+    lane in pair_forces (E[0, q] < 0) is skipped: its values come from its slot, and what
+    _batch makes of the lane's stale fields is never read."""
     for q in range(m):
         uq = np.uint64(q)
-        _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr, alph,
-                mu, tangent)
+        if E[0, uq] >= 0:
+            _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
+                    alph, mu, tangent)
 
 
 @njit(**JITF)

@@ -1,7 +1,7 @@
 """Memory budget of the state (issue 6: at most 600 bytes per grain plus a fixed overhead, so
 that 20 million grains fit in 24 GB)."""
-from cratersim.checkdeck import bytes_per_grain, fixed_bytes
-from cratersim.state import State
+from cratersim.checkdeck import bytes_per_grain
+from cratersim.state import State, batch_bytes as fixed_bytes
 
 
 def test_state_is_under_600_bytes_per_grain_plus_fixed_batch_buffers():
