@@ -162,11 +162,13 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     return fx + gx, fy + gy, fz + gz, gx, gy, gz, dis_n, work_t, hx, hy, hz
 
 
-@njit(inline="always", **JIT)
+@njit(**JITF)
 def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
              h, k, tangent):
     """_hertz with the spring kept in row k of h (walls, bodies): the force on i, g, the
-    normal dissipation and the tangential work."""
+    normal dissipation and the tangential work.  A call, not inlined: the wall and body passes
+    are short, and inlining _hertz into each cost 1-2 s of a cold compile (numba's IR inliner
+    and the parfor passes over the larger loop body)."""
     if tangent:
         hx, hy, hz = h[k, 0], h[k, 1], h[k, 2]
     else:

@@ -1,9 +1,10 @@
-"""Cold start on two cores: with an empty kernel cache, a helper process compiles the cross
-pairs' kernel, the list rebuild and the integrator while this process compiles the force and
-energy kernels, then the time loop is compiled from the cached parts.  Numba compiles on one
-core; this cuts the wait of the first run after an install or a change of the kernels (the
-25k bed's kernels: 29 s serial, 18 s on 2 cores, measured 2026-12-15; the batched pair pass
-of 2026-12-17 took 48 s against the older code's 70 s, alternating, on a host 2.3x slower).
+"""Cold start on two cores: with an empty kernel cache, a helper process compiles the wall,
+body and integrator kernels and the list rebuild while this process compiles the pair kernels
+(cross pairs, pair pass) and the energy kernel, then the time loop is compiled from the cached
+parts.  Numba compiles on one core; this cuts the wait of the first run after an install or a
+change of the kernels.  `python bench/startup.py` measures it (cold and warm, in fresh
+processes); 2026-12-17, on a host at about half its idle speed: 41 s to the first step with the
+previous split, 31 s with this one (serial: 50 s).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
@@ -19,10 +20,15 @@ import subprocess
 import sys
 
 # scalar arguments of the kernels compiled here, by parameter name
-_SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean"}
-# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile
-HELPER_KERNELS = ("cross_forces", "rebuild", "integrate", "_kick_bodies", "_max_of")
-MAIN_KERNELS = ("compute_forces", "elastic_energy")
+_SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
+            "ghosts": "boolean", "direct": "boolean"}
+# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  The
+# split keeps the kernels that share parts in one process (cross_forces and pair_forces share
+# the batch kernels: split across the two, both compiled them, 10 s of a 26 s share), and the
+# helper starts with what compute_forces needs from it, so that this process finds those in
+# the cache (measured on a loaded host, 2026-12-17: 41 s to the first step before, 31 after)
+HELPER_KERNELS = ("wall_forces", "body_forces", "_max_of", "integrate", "_kick_bodies", "rebuild")
+MAIN_KERNELS = ("cross_forces", "pair_forces", "compute_forces", "elastic_energy")
 
 
 def _signature(fn, arrays: dict):
