@@ -330,10 +330,13 @@ def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
 def nblocks(n):
     """Row blocks of the threaded pair pass: a function of n alone, so that every sum has the
     same order on any number of threads.  More blocks let more threads work but make more
-    pairs cross a block boundary, and cross pairs cost a store and a load more (z-fastest
-    cells, measured: 25k grains in 2 blocks 3 % cross pairs, in 8 blocks 20 %; 100k in 8
-    blocks 8 %): one block per 12,500 grains, 2 to 16 (up to 16 threads share the pass)."""
-    return min(16, max(2, n // 12_500))
+    pairs cross a block boundary, and cross pairs cost a pass of their own and a store and a
+    load more (z-fastest cells, measured: 25k grains in 2 blocks 3 % cross pairs, in 8 blocks
+    20 %; 100k in 4 blocks 3 %, in 8 blocks 8.5 %): one block per 25,000 grains, 2 to 16 (up to
+    16 threads share the pass from 400,000 grains).  At 100k on 2 threads, 4 blocks ran 1.09x
+    (2 blocks 1.05x) the speed of 8, medians of 6 rounds in one process (2026-12-17); a run
+    with many cores and few grains is better served by MPI ranks."""
+    return min(16, max(2, n // 25_000))
 
 
 @njit(**JIT)

@@ -11,5 +11,5 @@ def test_state_is_under_600_bytes_per_grain_plus_fixed_batch_buffers():
         assert st.fixed_bytes() == batch == fixed_bytes(n)
         assert (st.bytes() - batch) / n <= 600
     # the fixed part does not grow with the grains past 16 row blocks
-    assert fixed_bytes(20_000_000) == fixed_bytes(200_000) < 2e6
+    assert fixed_bytes(20_000_000) == fixed_bytes(400_000) < 2e6
     assert bytes_per_grain(True) <= 600
