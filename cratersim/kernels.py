@@ -162,13 +162,10 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     return fx + gx, fy + gy, fz + gz, gx, gy, gz, dis_n, work_t, hx, hy, hz
 
 
-@njit(**JITF)
-def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
-             h, k, tangent):
+def _contact_py(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
+                h, k, tangent):
     """_hertz with the spring kept in row k of h (walls, bodies): the force on i, g, the
-    normal dissipation and the tangential work.  A call, not inlined: the wall and body passes
-    are short, and inlining _hertz into each cost 1-2 s of a cold compile (numba's IR inliner
-    and the parfor passes over the larger loop body)."""
+    normal dissipation and the tangential work."""
     if tangent:
         hx, hy, hz = h[k, 0], h[k, 1], h[k, 2]
     else:
@@ -180,6 +177,13 @@ def _contact(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha
         h[k, 1] = hy
         h[k, 2] = hz
     return fx, fy, fz, gx, gy, gz, dis_n, work_t
+
+
+# The wall pass inlines it (the walls' normals are constants of the unrolled wall loop there,
+# which LLVM folds: as a call the pass took 1.4x as long, 0.09 ms a step at 25k); the body pass
+# calls it (few contacts; inlining cost 1.7 s of a cold compile: numba's IR inliner).
+_contact_inline = njit(inline="always", **JIT)(_contact_py)
+_contact = njit(**JITF)(_contact_py)
 
 
 # ----------------------------------------------------------------------------------------
@@ -995,10 +999,23 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
 def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
                 estw, ktrw, alphw, muw, dt, tangent):
     """Grain-wall contacts of the grains that have a wall slot (within reach of a wall at the
-    last list build: no other grain can touch one before the next build)."""
-    mask = ip[5]
-    Lx, Ly, Lz = fp_[7], fp_[8], fp_[9]
-    for s in prange(wnum[0]):
+    last list build: no other grain can touch one before the next build).  The slots are cut
+    into chunks, each done by _wall_slots: a slot writes only its own grain's rows, so the
+    result does not depend on the cut.  (The contact model inlined into the parallel loop's
+    body made numba's parfor passes take 8 s of a cold compile; in a plain function it takes
+    a fraction of that, and a call per chunk costs nothing measurable.)"""
+    nw = wnum[0]
+    nch = min(nw, 64)
+    for c in prange(nch):
+        _wall_slots(c * nw // nch, (c + 1) * nw // nch, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
+                    whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw, ktrw, alphw, muw, dt, tangent)
+
+
+@njit(**JITF)
+def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, mask,
+                Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, tangent):
+    """wall_forces for the slots lo..hi-1."""
+    for s in range(lo, hi):
         i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
         ri = rad[i]
         mi = mass[i]
@@ -1065,7 +1082,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, w
                 ux += wy * nz - wz * ny
                 uy += wz * nx - wx * nz
                 uz += wx * ny - wy * nx
-            fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
+            fx, fy, fz, gx, gy, gz, dsn, dst = _contact_inline(
                 nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, 0], alphw[m, 2], muw[m], dt,
                 hrow, w, tangent)
             frc[i, 0] += fx

@@ -1,10 +1,11 @@
-"""Cold start on two cores: with an empty kernel cache, a helper process compiles the wall,
-body and integrator kernels and the list rebuild while this process compiles the pair kernels
-(cross pairs, pair pass) and the energy kernel, then the time loop is compiled from the cached
+"""Cold start on two cores: with an empty kernel cache, a helper process compiles the wall and
+integrator kernels and the list rebuild while this process compiles the pair kernels (cross
+pairs, pair pass), the body kernel and the energy kernel, then the time loop is compiled from the cached
 parts.  Numba compiles on one core; this cuts the wait of the first run after an install or a
 change of the kernels.  `python bench/startup.py` measures it (cold and warm, in fresh
-processes); 2026-12-17, on a host at about half its idle speed: 41 s to the first step with the
-previous split, 31 s with this one (serial: 50 s).
+processes); 2026-12-17, on a host at about half its idle speed, this split and the lighter
+wall and body kernels against the code before them, alternating: 38.7 s against 47.2 s to the
+first step of the 25k bed (serial: about 50 s).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
@@ -26,9 +27,9 @@ _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "bo
 # split keeps the kernels that share parts in one process (cross_forces and pair_forces share
 # the batch kernels: split across the two, both compiled them, 10 s of a 26 s share), and the
 # helper starts with what compute_forces needs from it, so that this process finds those in
-# the cache (measured on a loaded host, 2026-12-17: 41 s to the first step before, 31 after)
-HELPER_KERNELS = ("wall_forces", "body_forces", "_max_of", "integrate", "_kick_bodies", "rebuild")
-MAIN_KERNELS = ("cross_forces", "pair_forces", "compute_forces", "elastic_energy")
+# the cache (2026-12-17, loaded host: with only this change, 40 s to the first step before, 29 after)
+HELPER_KERNELS = ("wall_forces", "_max_of", "integrate", "_kick_bodies", "rebuild")
+MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "compute_forces", "elastic_energy")
 
 
 def _signature(fn, arrays: dict):
