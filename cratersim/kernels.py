@@ -1001,9 +1001,10 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, w
     """Grain-wall contacts of the grains that have a wall slot (within reach of a wall at the
     last list build: no other grain can touch one before the next build).  The slots are cut
     into chunks, each done by _wall_slots: a slot writes only its own grain's rows, so the
-    result does not depend on the cut.  (The contact model inlined into the parallel loop's
-    body made numba's parfor passes take 8 s of a cold compile; in a plain function it takes
-    a fraction of that, and a call per chunk costs nothing measurable.)"""
+    result does not depend on the cut.  (With the contact model inlined into the parallel
+    loop's body the kernel took 8 s of a cold compile, most of it numba's parfor passes; this
+    way 4.5 s, and the pass ran faster: 0.275 against 0.308 ms at 25k on one thread, the two
+    kernels alternating in one process, 2026-12-17.)"""
     nw = wnum[0]
     nch = min(nw, 64)
     for c in prange(nch):

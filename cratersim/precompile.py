@@ -27,7 +27,8 @@ _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "bo
 # split keeps the kernels that share parts in one process (cross_forces and pair_forces share
 # the batch kernels: split across the two, both compiled them, 10 s of a 26 s share), and the
 # helper starts with what compute_forces needs from it, so that this process finds those in
-# the cache (2026-12-17, loaded host: with only this change, 40 s to the first step before, 29 after)
+# the cache (2026-12-17, loaded host: this split with the body and wall passes calling the
+# contact model, 40 s to the first step before, 29 after; the final code: see above)
 HELPER_KERNELS = ("wall_forces", "_max_of", "integrate", "_kick_bodies", "rebuild")
 MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "compute_forces", "elastic_energy")
 

@@ -72,7 +72,7 @@ class State:
         self.itmp = self.colf.reshape(-1).view(np.int64)[:n]
         self.mark = np.full(n, -1, np.int32)
         # the pair pass's batch buffers, one set per row block (kernels.pair_forces): a fixed
-        # 104 kB a block, 2 to 16 blocks
+        # 102 kB a block, 2 to 16 blocks
         for k, (shape, dtype) in batch_buffers(n).items():
             setattr(self, k, np.zeros(shape, dtype))
         # pair list
