@@ -225,52 +225,83 @@ def bin_particles(pos, fp_, ip, cellid, cell_start, order):
         fill[c] += 1
 
 
+@njit(**JIT)
+def search_chunks(n):
+    """Chunks of the neighbour search (scan_pairs): about 256 particles each, at most 256."""
+    return min(256, max(1, n // 256))
+
+
 @njit(parallel=True, **JIT)
-def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj):
-    """The neighbour search over the 27 cells around each particle, for b > a within
-    r_a + r_b + skin.  fill = False: counts[a] = their number, particles taken in the order
-    `order` (sorted indices, before the permutation); fill = True: the particles are sorted
-    (order = identity) and row a of the CSR list is written from nstart[a].  One kernel for
-    both keeps the compile time down."""
+def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, out, over):
+    """The neighbour search: for each particle a, the particles b > a (sorted indices) within
+    r_a + r_b + skin, in ascending order (counts[a]: their number).  With z the fastest cell
+    index, the three cells (z - 1 .. z + 1) of a column are one run of sorted particles: the 27
+    cells around a particle are 9 runs, of which the ones below it (y - 1, and y with x - 1)
+    are empty for b > a.
+
+    The particles are cut into search_chunks(n) chunks, searched in parallel, each writing its
+    rows one after the other into a region of out of its own:
+    fill = False: before the permutation (particle a is the old index order[a]), the regions
+      split out evenly (the list's own capacity, used as scratch); over[c] = 1 where chunk c's
+      rows did not fit (they were counted, not all written: the caller searches again with
+      fill = True);
+    fill = True: the particles are sorted (order = identity) and chunk c writes the list
+      itself, out = nj, from nstart[first row of c]."""
     n = pos.shape[0]
     nx, ny, nz = ip[0], ip[1], ip[2]
     skin = fp_[2]
-    for a in prange(n):
-        i = np.int64(a) if fill else np.int64(order[a])  # one integer type (a may be unsigned)
-        c = cellid[i]
-        cz = c % nz
-        cx = (c // nz) % nx
-        cy = c // (nz * nx)
-        w = nstart[a] if fill else 0
-        xi = pos[i, 0]
-        yi = pos[i, 1]
-        zi = pos[i, 2]
-        ri = rad[i]
-        for dz in range(-1, 2):
-            z2 = cz + dz
-            if z2 < 0 or z2 >= nz:
-                continue
-            for dy in range(-1, 2):
-                y2 = cy + dy
-                if y2 < 0 or y2 >= ny:
-                    continue
-                for dx in range(-1, 2):
-                    x2 = cx + dx
-                    if x2 < 0 or x2 >= nx:
-                        continue
-                    c2 = z2 + nz * (x2 + nx * y2)
-                    for b in range(max(cell_start[c2], a + 1), cell_start[c2 + 1]):
+    nc = over.shape[0]
+    cap = out.shape[0]
+    for c in prange(nc):
+        a0 = c * n // nc
+        a1 = (c + 1) * n // nc
+        if fill:
+            w = np.int64(nstart[a0])
+            wmax = np.int64(nstart[a1])
+        else:
+            w = np.int64(c * cap // nc)
+            wmax = np.int64((c + 1) * cap // nc)
+        for a in range(a0, a1):
+            i = np.int64(a) if fill else np.int64(order[a])  # one integer type (a may be unsigned)
+            cc = cellid[i]
+            cz = cc % nz
+            cx = (cc // nz) % nx
+            cy = cc // (nz * nx)
+            z0 = max(cz - 1, 0)
+            z1 = min(cz + 1, nz - 1)
+            xi = pos[i, 0]
+            yi = pos[i, 1]
+            zi = pos[i, 2]
+            ri = rad[i]
+            w0 = w
+            for y2 in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for x2 in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    col = nz * (x2 + nx * y2)
+                    for b in range(max(cell_start[z0 + col], a + 1), cell_start[z1 + col + 1]):
                         j = np.uint64(b) if fill else np.uint64(order[b])  # (unsigned: see pair_forces)
                         ddx = pos[j, 0] - xi
                         ddy = pos[j, 1] - yi
                         ddz = pos[j, 2] - zi
                         rc = ri + rad[j] + skin
                         if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                            if fill:
-                                nj[w] = b
+                            if w < wmax:
+                                out[w] = b
                             w += 1
-        if not fill:
-            counts[a] = w
+            counts[a] = w - w0
+        over[c] = 1 if w > wmax else 0
+
+
+@njit(parallel=True, **JIT)
+def _copy_rows(scr, nj, nstart, n):
+    """The rows that scan_pairs (fill = False) wrote chunk by chunk into scr, into the list."""
+    nc = search_chunks(n)
+    cap = scr.shape[0]
+    for c in prange(nc):
+        src = c * cap // nc
+        lo = nstart[c * n // nc]
+        hi = nstart[(c + 1) * n // nc]
+        for k in range(hi - lo):
+            nj[lo + k] = scr[src + k]
 
 
 @njit(parallel=True, **JIT)
@@ -394,7 +425,8 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
             fp_, ip):
     """Sort by cell, rebuild the pair list and body candidate lists, carry all history.
 
-    Returns OK, LIST_FULL, CAND_FULL or WALL_FULL (then nothing but the counts was touched), or CROSS_FULL
+    Returns OK, LIST_FULL, CAND_FULL or WALL_FULL (then nothing but the counts and trk, the
+    search's scratch, was touched: the caller grows the lists and rebuilds), or CROSS_FULL
     (the state is sorted and listed, but the cross slots need more room: rebuild again).
     own[i] = 0 marks a ghost (a copy of another MPI rank's grain): ghosts are never body
     candidates, so that each grain-body contact is counted on the rank that owns the grain.
@@ -404,7 +436,10 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
     fill = n >= 0  # True
-    scan_pairs(not fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
+    # the search, into the scratch of trk (the cross slots' index of each pair, set anew below):
+    # the rows are copied into nj once the old list's histories are taken
+    over = np.zeros(search_chunks(n), np.int64)
+    scan_pairs(not fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, trk, over)
     total = 0
     for a in range(n):
         total += counts[a]
@@ -501,7 +536,14 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     nstart[0] = 0
     for a in range(n):
         nstart[a + 1] = nstart[a] + counts[a]
-    scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj)
+    spill = False
+    for c in range(over.shape[0]):
+        spill = spill or over[c] != 0
+    if spill:
+        # a chunk's rows overflowed its share of the scratch: search again, into the list
+        scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj, over)
+    else:
+        _copy_rows(trk, nj, nstart, n)
     if tangent:
         _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
     ncross = _cross_slots(nstart, nj, n, trs, trk, xk, xr)

@@ -106,3 +106,37 @@ def test_list_holds_every_contact_between_rebuilds():
         touching_seen += len(touching)
     assert touching_seen > 150
     assert sim.ip[7] >= 4, "the grains must have moved through rebuilds"
+
+
+def test_list_when_a_search_chunk_overflows_its_share():
+    """The search writes each chunk's rows into an even share of the list's capacity; a chunk
+    with more pairs than its share (a dense region, a tight capacity) falls back to a second
+    search into the list itself.  Both must give the brute-force list."""
+    from cratersim import kernels as K
+    n_dense, n_sparse = 512, 512
+    side = 8  # an 8 x 8 x 8 lattice of touching-range grains at low y, a sparse one above
+    h = 2.05 * R
+    dense = np.array([(i, j, k) for j in range(side) for i in range(side) for k in range(side)]) * h + 2 * R
+    sp = 4.0 * R
+    sparse = np.array([(i, j, k) for j in range(8) for i in range(8) for k in range(8)]) * sp + 2 * R
+    sparse[:, 1] += dense[:, 1].max() + 6 * R
+    pos = np.vstack([dense, sparse])
+    rad = np.full(n_dense + n_sparse, R)
+    box = (sparse[:, 0].max() + 2 * R, sparse[:, 1].max() + 2 * R, sparse[:, 2].max() + 2 * R)
+    deck = make_deck(material=SOFT, radius=R, count=pos.shape[0], box=box, walls=True, g=0.0, friction=0.5,
+                     restitution=0.5, skin=0.3)
+    sim = make_simulation(deck, pos, rad)
+    sim.set_dt(DT)
+    sim.advance(1)
+    total = _check_list(sim)
+    s = sim.state
+    nc = int(K.search_chunks(s.n))
+    assert nc >= 2
+    # a capacity that holds the list, but not the first chunk's rows in its share
+    s._alloc_pairs(total + 8)
+    first = int(s.nstart[s.n // nc])
+    assert first > s.pair_cap // nc, "the test needs a chunk over its share"
+    sim.ip[8] = 1
+    sim.advance(1)
+    assert _check_list(sim) == total
+    assert int(s.nstart[s.n]) == total
