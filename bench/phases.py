@@ -26,13 +26,14 @@ for thr in (1, 2):
     ip[6] = 2 if thr == 1 else 0
     direct = thr == 1
     g = fp[1]
+    one = int(fp[11]) - 1  # the grains' one material (set by the list build), or -1
     def pairs():
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
                       s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est, t.ktr, t.alph,
-                      t.mu, 0.0, True, g, False, direct)
+                      t.mu, 0.0, True, g, False, direct, one)
     def cross():
         K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc, s.batg, s.bato, s.bent,
-                       t.est, t.ktr, t.alph, t.mu, 0.0, True)
+                       t.est, t.ktr, t.alph, t.mu, 0.0, True, one)
     def walls():
         K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.wnum, s.wgrain, s.whist, s.fdw,
                       s.tdw, s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)

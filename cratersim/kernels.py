@@ -526,6 +526,13 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     _permute_sca(invm, order, tmp)
     _permute_sca(invI, order, tmp)
     _permute_int(mat, order, itmp)
+    # fp_[11] = 1 + the material of every grain, 0 where there are several (the pair pass then
+    # gathers each pair's constants)
+    one = mat[0] if n > 0 else 0
+    for a in range(n):
+        if mat[a] != one:
+            one = -1
+    fp_[11] = one + 1
     _permute_int(pid, order, itmp)
     _permute_int(own, order, itmp)
     # cellid follows the particles; cell_start is already in sorted terms
@@ -627,9 +634,10 @@ NOF = 14  # results: force on i (3), n x g (3), ci, cj, dissipation normal, tang
 
 
 @njit(inline="always", **JITF)
-def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
+def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
     """Lane q of a batch: the pair of grains i and j (unsigned indices; the distance vector and
-    the history are written by the walk, which has them)."""
+    the history are written by the walk, which has them).  one >= 0: every grain is of material
+    one, whose constants _one_material put in every lane."""
     G[3 * BST + q] = rad[i]
     G[4 * BST + q] = rad[j]
     G[5 * BST + q] = mass[i]
@@ -643,13 +651,14 @@ def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, ta
     G[10 * BST + q] = vx + dv[j, 0] - dv[i, 0]
     G[11 * BST + q] = vy + dv[j, 1] - dv[i, 1]
     G[12 * BST + q] = vz + dv[j, 2] - dv[i, 2]
-    a = np.uint64(mat[i])
-    b = np.uint64(mat[j])
-    G[25 * BST + q] = est[a, b]
-    G[26 * BST + q] = ktr[a, b]
-    G[27 * BST + q] = alph[a, b, 0]
-    G[28 * BST + q] = alph[a, b, 2]
-    G[29 * BST + q] = mu[a, b]
+    if one < 0:
+        a = np.uint64(mat[i])
+        b = np.uint64(mat[j])
+        G[25 * BST + q] = est[a, b]
+        G[26 * BST + q] = ktr[a, b]
+        G[27 * BST + q] = alph[a, b, 0]
+        G[28 * BST + q] = alph[a, b, 2]
+        G[29 * BST + q] = mu[a, b]
     if tangent:
         G[13 * BST + q] = omg[i, 0]
         G[14 * BST + q] = omg[i, 1]
@@ -689,15 +698,39 @@ def _take_history(G, ul, hist, k):
 
 
 @njit(**JITF)
-def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent):
+def _one_material(G, one, est, ktr, alph, mu):
+    """Material one's constants into every lane of a batch (one >= 0: all grains are of it, and
+    _gather leaves these fields alone; measured on the 25k bed, the forces of a step: 3 % less time on
+    1 thread, 2 % on 2)."""
+    if one >= 0:
+        a = np.uint64(one)
+        for q in range(BATCH):
+            G[25 * BST + q] = est[a, a]
+            G[26 * BST + q] = ktr[a, a]
+            G[27 * BST + q] = alph[a, a, 0]
+            G[28 * BST + q] = alph[a, a, 2]
+            G[29 * BST + q] = mu[a, a]
+
+
+@njit(**JITF)
+def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
     """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q).  A cross pair's
     lane in pair_forces (E[0, q] < 0) is skipped: its values come from its slot, and what
     _batch makes of the lane's stale fields is never read."""
-    for q in range(m):
-        uq = np.uint64(q)
-        if E[0, uq] >= 0:
-            _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
-                    alph, mu, tangent)
+    # two loops, each with its own constant: a branch on `one` inside the one loop made the
+    # gather slower on both paths (measured: 3.5 -> 4.3 ms of a 25k pair pass, one thread)
+    if one < 0:
+        for q in range(m):
+            uq = np.uint64(q)
+            if E[0, uq] >= 0:
+                _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
+                        alph, mu, tangent, -1)
+    else:
+        for q in range(m):
+            uq = np.uint64(q)
+            if E[0, uq] >= 0:
+                _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
+                        alph, mu, tangent, 0)
 
 
 @njit(**JITF)
@@ -787,7 +820,7 @@ def _xflush(m, G, O, E, xc, xk, hist, dt, tangent):
 
 @njit(parallel=True, **JITF)
 def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent,
-                 est, ktr, alph, mu, dt, tangent):
+                 est, ktr, alph, mu, dt, tangent, one):
     """Phase 1 of the threaded pair pass (pair_forces): every cross pair into its slot of xc
     (column 10 = -1: the pair does not touch), in batches, the slots cut into as many runs as
     there are batch buffers, in parallel.  A kernel of its own, so that a cold start compiles
@@ -799,6 +832,7 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
         G = batg[r]
         O = bato[r]
         E = bent[r]
+        _one_material(G, one, est, ktr, alph, mu)
         m = 0
         for s in range(r * ns // nr, (r + 1) * ns // nr):
             # every slot is written to lane m, which the next one overwrites if the pair does
@@ -818,10 +852,10 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
             xc[us, 10] = -1.0
             m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
             if m == BATCH:
-                _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
+                _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
                 _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
                 m = 0
-        _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
+        _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
         _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
 
 
@@ -939,7 +973,8 @@ def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq,
 
 @njit(parallel=True, **JITF)
 def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct):
+                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
+                one):
     """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
     (this is where forces are zeroed), and adds each pair's reaction to j's column sum.
 
@@ -995,6 +1030,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         R = bsum[blk]
         for c in range(9):
             R[c] = 0.0
+        _one_material(G, one, est, ktr, alph, mu)
         # indices loaded from memory are made unsigned: numba wraps every signed index (a
         # negative one counts from the end), an unsigned one goes straight to the address
         # (measured: ~8 % of a step)
@@ -1029,11 +1065,11 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                         _take_history(G, ul, hist, uk)
                     nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
                 if nl == BATCH:
-                    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
+                    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
                     cur = _flush(nl, cur, i, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
                                  tangent, ghosts)
                     nl = 0
-        _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent)
+        _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
         _flush(nl, cur, hi, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
 
 
@@ -1312,11 +1348,13 @@ def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, w
     n = pos.shape[0]
     # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
     direct = (ip[6] & 2) != 0
+    one = np.int64(fp_[11]) - 1  # the grains' one material (rebuild), or -1
     if not direct:
         cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
-                     alph, mu, dt, tangent)
+                     alph, mu, dt, tangent, one)
     pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct)
+                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct,
+                one)
     if ip[5] != 0:
         wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
                     estw, ktrw, alphw, muw, dt, tangent)

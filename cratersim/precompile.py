@@ -22,7 +22,7 @@ import sys
 
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
-            "ghosts": "boolean", "direct": "boolean"}
+            "ghosts": "boolean", "direct": "boolean", "one": "int64"}
 # compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  The
 # split keeps the kernels that share parts in one process (cross_forces and pair_forces share
 # the batch kernels: split across the two, both compiled them, 10 s of a 26 s share), and the

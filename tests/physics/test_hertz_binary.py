@@ -69,3 +69,43 @@ def test_head_on_elastic_collision(name):
     assert vel[0, 0] == pytest.approx(-V_EACH, rel=1e-3)
     assert vel[1, 0] == pytest.approx(V_EACH, rel=1e-3)
     assert vel[0, 0] + vel[1, 0] == pytest.approx(0.0, abs=1e-12 * V_EACH)
+
+
+def test_head_on_collision_of_two_materials():
+    """Glass on limestone: the pair pass takes each pair's constants from the material table
+    when the grains are not all of one material (kernels._gather; one material: the batch's
+    constant lanes).  Peak overlap, force and contact time against Hertz theory with
+    E* = 1 / ((1 - nu1^2) / E1 + (1 - nu2^2) / E2) and m* = m1 m2 / (m1 + m2); momentum."""
+    from cratersim.deck import validate
+    from cratersim.scene import make_simulation
+    from cratersim.solver import build_tables
+    deck = validate({
+        "box": {"size": [0.1, 0.1, 0.1]},
+        "particles": {"radius": R, "count": 2, "material": "glass"},
+        "materials": {"glass": dict(GLASS), "limestone": dict(LIMESTONE)},
+        "contact": {"restitution": 1.0, "friction": 0.0},
+        "walls": {"enabled": False},
+        "gravity": {"g": 0.0},
+    })
+    tables = build_tables(deck, ["glass", "limestone"])
+    m1, m2 = sphere_mass(R, GLASS["density"]), sphere_mass(R, LIMESTONE["density"])
+    es = e_star(GLASS["youngs_modulus"], GLASS["poisson_ratio"], LIMESTONE["youngs_modulus"],
+                LIMESTONE["poisson_ratio"])
+    th = hertz_theory(m1 * m2 / (m1 + m2), R / 2.0, es, 2.0 * V_EACH)
+    dt = th["t_c"] / 500
+    gap = 2.0 * V_EACH * dt * 37.3
+    c = 0.05
+    pos = np.array([[c - R - 0.5 * gap, c, c], [c + R + 0.5 * gap, c, c]])
+    vel = np.array([[V_EACH, 0.0, 0.0], [-V_EACH, 0.0, 0.0]])
+    sim = make_simulation(deck, pos, np.full(2, R), vel=vel, mat=np.array([0, 1]), tables=tables)
+    sim.set_dt(dt)
+    t, (ovl, f) = record(sim, int(37.3 + 1.4 * 500), lambda s: pair_overlap(s, R),
+                         lambda s: float(np.linalg.norm(s.by_id("frc")[0])))
+    assert sim.fp[11] == 0.0, "two grain materials: the general path"
+    assert ovl.max() == pytest.approx(th["d_max"], rel=0.02), "peak overlap"
+    assert f.max() == pytest.approx(th["f_max"], rel=0.02), "peak force"
+    t_c = crossing_time(t, ovl, rising=False) - crossing_time(t, ovl, rising=True)
+    assert t_c == pytest.approx(th["t_c"], rel=0.02), "contact duration"
+    v = sim.by_id("vel")
+    assert m1 * v[0, 0] + m2 * v[1, 0] == pytest.approx(m1 * V_EACH - m2 * V_EACH, abs=1e-9 * m1 * V_EACH)
+    assert v[1, 0] - v[0, 0] == pytest.approx(2.0 * V_EACH, rel=1e-3), "elastic: the closing speed returns"

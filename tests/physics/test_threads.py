@@ -81,3 +81,28 @@ def test_wall_slots_grow_on_demand_and_cover_every_wall_contact(monkeypatch):
     assert (s.wslot[touching] >= 0).all()
     nw = int(s.wnum[0])
     assert np.array_equal(s.wslot[s.wgrain[:nw]], np.arange(nw))
+
+
+def test_one_material_path_equals_the_general_one():
+    """All grains of one material: the pair pass puts that material's constants in the batch
+    lanes once (fp[11] = 1 + its index) instead of gathering them per pair.  The same scene with
+    its grains split between two materials of the same constants takes the general path and
+    must end bitwise in the same state."""
+    from cratersim.scene import make_simulation
+    from cratersim.solver import build_tables
+    from physics_scenes import cloud, make_deck, GLASS
+    out = []
+    for split in (False, True):
+        pos, rad, vel, omg = cloud(6, 1e-3, 0.2, 0.86, 0.5, 5, centre=(0.01, 0.01, 0.01))
+        deck = make_deck(material=GLASS, radius=1e-3, count=len(rad), box=(0.02, 0.02, 0.02), restitution=0.4,
+                         friction=0.5, radius_spread=0.2)
+        tables = build_tables(deck, ["grain", "grain"])
+        mat = (np.arange(len(rad)) % 2) if split else np.zeros(len(rad), np.int64)
+        sim = make_simulation(deck, pos, rad, vel=vel, omg=omg, mat=mat, tables=tables)
+        sim.set_dt(2e-8)
+        sim.advance(200)
+        assert sim.fp[11] == (0.0 if split else 1.0)
+        assert sim.energies()["contacts"] > 50
+        out.append(sim)
+    for name in ("pos", "vel", "omg"):
+        assert np.array_equal(out[0].by_id(name), out[1].by_id(name)), name
