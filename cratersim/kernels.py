@@ -283,10 +283,11 @@ def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstar
                         ddy = pos[j, 1] - yi
                         ddz = pos[j, 2] - zi
                         rc = ri + rad[j] + skin
-                        if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc:
-                            if w < wmax:
-                                out[w] = b
-                            w += 1
+                        # every candidate is written to entry w, which the next one overwrites
+                        # if it is not a neighbour (no branch: one in six candidates is)
+                        if w < wmax:
+                            out[w] = b
+                        w += 1 if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc else 0
             counts[a] = w - w0
         over[c] = 1 if w > wmax else 0
 
