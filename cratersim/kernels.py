@@ -385,7 +385,7 @@ def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
         trs[i] = 0
     # each block's pairs in one flat loop (a loop per row costs a mispredicted exit per row;
     # measured on the 25k bed: 0.72 ms); the row of a cross pair, when it has a slot, by
-    # bisection of nstart
+    # bisection of nstart (np.searchsorted)
     for b in range(nb):
         hi = (b + 1) * n // nb
         for k in range(nstart[b * n // nb], nstart[hi]):
@@ -406,15 +406,8 @@ def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
                 q = fill[j]
                 trk[k] = q
                 xk[q] = k
-                a = lo  # the row: nstart[a] <= k < nstart[a + 1], the last such a
-                c = hi
-                while c - a > 1:
-                    mid = (a + c) // 2
-                    if nstart[mid] <= k:
-                        a = mid
-                    else:
-                        c = mid
-                xr[q] = a
+                # the row: the last a with nstart[a] <= k
+                xr[q] = lo + np.searchsorted(nstart[lo:hi + 1], k, side="right") - 1
                 fill[j] += 1
     return trs[n]
 
@@ -491,8 +484,8 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     # copy made here (serial code) and dropped after, instead of a second pair-sized list kept
     # for the whole run (only touching pairs have a history: the pair pass clears the others)
     # (without branches: whether a listed pair touches is a coin flip for the CPU; every pair is
-    # written to entry w, which the next one overwrites if it has no history; measured on the
-    # 25k bed: 1.5 ms with a branch per pair)
+    # written to entry w, which the next one overwrites if it has no history, hence one entry
+    # more than m; measured on the 25k bed: 1.5 ms with a branch per pair)
     m = 0
     if tangent:
         for k in range(nstart[n]):

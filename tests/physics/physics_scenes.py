@@ -123,11 +123,12 @@ def min_gap(pos, radii):
 
 # ---- two-body and wall impacts ----------------------------------------------------------
 
-def head_on_pair(deck, r, v_close, gap, centre=0.05):
-    """Two equal spheres on the x axis, surfaces gap apart, closing at v_close (each v_close/2)."""
+def head_on_pair(deck, r, v_close, gap, centre=0.05, mat=None, tables=None):
+    """Two equal spheres on the x axis, surfaces gap apart, closing at v_close (each v_close/2);
+    mat, tables: their material indices and the material tables (default: the deck's grain)."""
     pos = np.array([[centre - r - 0.5 * gap, centre, centre], [centre + r + 0.5 * gap, centre, centre]])
     vel = np.array([[0.5 * v_close, 0.0, 0.0], [-0.5 * v_close, 0.0, 0.0]])
-    return make_simulation(deck, pos, np.full(2, r), vel=vel)
+    return make_simulation(deck, pos, np.full(2, r), vel=vel, mat=mat, tables=tables)
 
 
 def pair_overlap(sim, r):

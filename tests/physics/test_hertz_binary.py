@@ -77,7 +77,6 @@ def test_head_on_collision_of_two_materials():
     constant lanes).  Peak overlap, force and contact time against Hertz theory with
     E* = 1 / ((1 - nu1^2) / E1 + (1 - nu2^2) / E2) and m* = m1 m2 / (m1 + m2); momentum."""
     from cratersim.deck import validate
-    from cratersim.scene import make_simulation
     from cratersim.solver import build_tables
     deck = validate({
         "box": {"size": [0.1, 0.1, 0.1]},
@@ -94,10 +93,7 @@ def test_head_on_collision_of_two_materials():
     th = hertz_theory(m1 * m2 / (m1 + m2), R / 2.0, es, 2.0 * V_EACH)
     dt = th["t_c"] / 500
     gap = 2.0 * V_EACH * dt * 37.3
-    c = 0.05
-    pos = np.array([[c - R - 0.5 * gap, c, c], [c + R + 0.5 * gap, c, c]])
-    vel = np.array([[V_EACH, 0.0, 0.0], [-V_EACH, 0.0, 0.0]])
-    sim = make_simulation(deck, pos, np.full(2, R), vel=vel, mat=np.array([0, 1]), tables=tables)
+    sim = head_on_pair(deck, R, 2.0 * V_EACH, gap, mat=np.array([0, 1]), tables=tables)
     sim.set_dt(dt)
     t, (ovl, f) = record(sim, int(37.3 + 1.4 * 500), lambda s: pair_overlap(s, R),
                          lambda s: float(np.linalg.norm(s.by_id("frc")[0])))
