@@ -540,7 +540,9 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         if mat[a] != one:
             one = -1
     fp_[11] = one + 1
-    _permute_int(pid, order, itmp)
+    # pid (int64) goes through the float64 kernel as raw bits (a copy, no arithmetic): one
+    # compile less (0.6 s) than an int64 _permute_int; own is int32, as mat
+    _permute_sca(pid.view(np.float64), order, tmp)
     _permute_int(own, order, itmp)
     # cellid follows the particles; cell_start is already in sorted terms
     for a in range(n):
@@ -840,7 +842,7 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
         O = bato[r]
         E = bent[r]
         _one_material(G, one, est, ktr, alph, mu)
-        m = 0
+        m = np.int64(0)  # not a literal 0: numba would compile the batch kernels for it too
         for s in range(r * ns // nr, (r + 1) * ns // nr):
             # every slot is written to lane m, which the next one overwrites if the pair does
             # not touch (no branch: whether a listed pair touches is a coin flip for the CPU)
@@ -861,7 +863,7 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
             if m == BATCH:
                 _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
                 _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
-                m = 0
+                m = np.int64(0)
         _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
         _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
 
@@ -999,7 +1001,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
     relative overlap (-1: the pair does not touch).
     (No max reduction over the rows here: Numba 0.68's parfor pass fails on it in this loop
-    nest; compute_forces takes the guard's maximum with _max_of.)
+    nest; advance takes the guard's maximum with _max_of.)
     """
     n = pos.shape[0]
     nb = 1 if direct else nblocks(n)
@@ -1041,7 +1043,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         # indices loaded from memory are made unsigned: numba wraps every signed index (a
         # negative one counts from the end), an unsigned one goes straight to the address
         # (measured: ~8 % of a step)
-        nl = 0  # lanes (touching pairs) since the last flush
+        nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see cross_forces)
         cur = lo  # the first row without its total
         for i in range(lo, hi):
             ui = np.uint64(i)
@@ -1075,7 +1077,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                     _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
                     cur = _flush(nl, cur, i, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
                                  tangent, ghosts)
-                    nl = 0
+                    nl = np.int64(0)
         _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
         _flush(nl, cur, hi, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
 
@@ -1193,7 +1195,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
 @njit(**JITF)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
-    """Body-grain contacts: one slot per candidate; summed serially afterwards."""
+    """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance)."""
     nb = bpos.shape[0]
     for b in range(nb):
         for k in range(bstart[b], bstart[b + 1]):
@@ -1344,67 +1346,6 @@ def _max_of(a):
 
 
 @njit(**JIT)
-def compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
-                   nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
-                   bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
-                   bf, bt, bdis, bacc, bovl,
-                   est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip):
-    dt = fp_[0]
-    tangent = ip[3] != 0
-    g = fp_[1] if ip[4] != 0 else 0.0
-    n = pos.shape[0]
-    # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
-    direct = (ip[6] & 2) != 0
-    one = np.int64(fp_[11]) - 1  # the grains' one material (rebuild), or -1
-    if not direct:
-        cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
-                     alph, mu, dt, tangent, one)
-    pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, (ip[6] & 1) != 0, direct,
-                one)
-    if ip[5] != 0:
-        wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
-                    estw, ktrw, alphw, muw, dt, tangent)
-    omax = _max_of(ovl)
-    nb = bpos.shape[0]
-    if nb > 0:
-        body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
-                    bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl)
-        for b in range(nb):
-            bfrc[b, 0] = 0.0
-            bfrc[b, 1] = 0.0
-            bfrc[b, 2] = -bmass[b] * g
-            btrq[b, 0] = 0.0
-            btrq[b, 1] = 0.0
-            btrq[b, 2] = 0.0
-            rb = brad[b]
-            for k in range(bstart[b], bstart[b + 1]):
-                i = bcand[k]
-                frc[i, 0] += bf[k, 0]
-                frc[i, 1] += bf[k, 1]
-                frc[i, 2] += bf[k, 2]
-                bfrc[b, 0] -= bf[k, 0]
-                bfrc[b, 1] -= bf[k, 1]
-                bfrc[b, 2] -= bf[k, 2]
-                if tangent:
-                    hdn = 0.5 * bovl[k] * rad[i]  # half the overlap
-                    ci = rad[i] - hdn
-                    cb = rb - hdn
-                    trq[i, 0] += ci * bt[k, 0]
-                    trq[i, 1] += ci * bt[k, 1]
-                    trq[i, 2] += ci * bt[k, 2]
-                    btrq[b, 0] += cb * bt[k, 0]
-                    btrq[b, 1] += cb * bt[k, 1]
-                    btrq[b, 2] += cb * bt[k, 2]
-                bacc[b, 0] += bdis[k, 0]
-                bacc[b, 1] += bdis[k, 1]
-                if bovl[k] > ovl[i]:
-                    ovl[i] = bovl[k]
-                omax = max(omax, bovl[k])
-    return omax
-
-
-@njit(**JIT)
 def advance(nsteps, resume,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
@@ -1424,35 +1365,19 @@ def advance(nsteps, resume,
     nb = bpos.shape[0]
     half_skin2 = (0.5 * fp_[2]) ** 2
     lim = fp_[10]
+    # resume == 2, priming: the lists and the forces of the initial state, with dt = 0 so that
+    # no history or dissipation is integrated.  It goes through the loop's one rebuild and force
+    # site: numba compiles and links every call site's kernels into this function, so a second
+    # site (or a compute_forces kernel between this loop and the force kernels) costs seconds of
+    # cold compile, not run time.
+    priming = resume == 2
     done = 0
-    if resume == 2:
-        # priming: lists and the forces of the initial state, with dt = 0 so that no
-        # history or dissipation is integrated
-        st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
-                     nstart, nj, hist, trs, trk, xk, xr,
-                     cellid, cell_start, order, counts, tmp, itmp,
-                     bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
-                     fp_, ip)
-        if st != OK:
-            return 0, st
-        ip[8] = 0
-        for i in range(pos.shape[0]):
-            disp2[i] = 0.0
-        for b in range(nb):
-            for d in range(3):
-                bxref[b, d] = bpos[b, d]
-        fp_[0] = 0.0
-        compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
-                       nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
-                       bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
-                       bf, bt, bdis, bacc, bovl,
-                       est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
-        fp_[0] = dt
-        return 0, OK
     walls = ip[5] != 0
     owed = False  # the closing half kick of the previous step, fused into this step's first pass
-    while done < nsteps:
-        if resume == 0:
+    while done < nsteps or priming:
+        if priming:
+            mdisp = 0.0
+        elif resume == 0:
             mdisp = integrate(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
                               xref, dt, tangent, walls, wslot, fdw, tdw, acc, disp2)
             if owed:
@@ -1478,7 +1403,7 @@ def advance(nsteps, resume,
                     break
             return done, BAD_VALUE
         # ip[6] & 1: the caller (the MPI engine) decides when lists are rebuilt
-        need = ip[8] != 0 or ((ip[6] & 1) == 0 and mdisp > half_skin2)
+        need = priming or ip[8] != 0 or ((ip[6] & 1) == 0 and mdisp > half_skin2)
         for b in range(nb):
             if (ip[6] & 1) != 0:
                 break
@@ -1501,11 +1426,62 @@ def advance(nsteps, resume,
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        m = compute_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, wnum, wgrain, whist, fdw, tdw, acc, ovl,
-                           nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
-                           bpos, bvel, bomg, bdv, bdw, bfrc, btrq, brad, bmass, bmat, bstart, bcand, bhist,
-                           bf, bt, bdis, bacc, bovl,
-                           est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip)
+        # the forces: cross pairs (threads), the pair pass, walls, the bodies; m = the largest
+        # overlap over all contacts
+        if priming:
+            fp_[0] = 0.0
+        dtf = fp_[0]
+        g = fp_[1] if ip[4] != 0 else 0.0
+        # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
+        direct = (ip[6] & 2) != 0
+        one = np.int64(fp_[11]) - 1  # the grains' one material (rebuild), or -1
+        if not direct:
+            cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
+                         alph, mu, dtf, tangent, one)
+        pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+                    colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g, (ip[6] & 1) != 0,
+                    direct, one)
+        if walls:
+            wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
+                        estw, ktrw, alphw, muw, dtf, tangent)
+        m = _max_of(ovl)
+        if nb > 0:
+            body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
+                        bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, tangent, bovl)
+            for b in range(nb):
+                bfrc[b, 0] = 0.0
+                bfrc[b, 1] = 0.0
+                bfrc[b, 2] = -bmass[b] * g
+                btrq[b, 0] = 0.0
+                btrq[b, 1] = 0.0
+                btrq[b, 2] = 0.0
+                rb = brad[b]
+                for k in range(bstart[b], bstart[b + 1]):
+                    i = bcand[k]
+                    frc[i, 0] += bf[k, 0]
+                    frc[i, 1] += bf[k, 1]
+                    frc[i, 2] += bf[k, 2]
+                    bfrc[b, 0] -= bf[k, 0]
+                    bfrc[b, 1] -= bf[k, 1]
+                    bfrc[b, 2] -= bf[k, 2]
+                    if tangent:
+                        hdn = 0.5 * bovl[k] * rad[i]  # half the overlap
+                        ci = rad[i] - hdn
+                        cb = rb - hdn
+                        trq[i, 0] += ci * bt[k, 0]
+                        trq[i, 1] += ci * bt[k, 1]
+                        trq[i, 2] += ci * bt[k, 2]
+                        btrq[b, 0] += cb * bt[k, 0]
+                        btrq[b, 1] += cb * bt[k, 1]
+                        btrq[b, 2] += cb * bt[k, 2]
+                    bacc[b, 0] += bdis[k, 0]
+                    bacc[b, 1] += bdis[k, 1]
+                    if bovl[k] > ovl[i]:
+                        ovl[i] = bovl[k]
+                    m = max(m, bovl[k])
+        if priming:
+            fp_[0] = dt
+            return 0, OK
         done += 1
         # stability guard: overlap beyond the limit (m: the largest over all contacts), or a
         # non-finite value

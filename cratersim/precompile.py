@@ -23,14 +23,13 @@ import sys
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
             "ghosts": "boolean", "direct": "boolean", "one": "int64"}
-# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  The
-# split keeps the kernels that share parts in one process (cross_forces and pair_forces share
-# the batch kernels: split across the two, both compiled them, 10 s of a 26 s share), and the
-# helper starts with what compute_forces needs from it, so that this process finds those in
-# the cache (2026-12-17, loaded host: this split with the body and wall passes calling the
-# contact model, 40 s to the first step before, 29 after; the final code: see above)
-HELPER_KERNELS = ("wall_forces", "_max_of", "integrate", "_kick_bodies", "rebuild")
-MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "compute_forces", "elastic_energy")
+# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile, then the
+# time loop (advance), which links them all.  The split keeps the kernels that share parts in
+# one process (cross_forces and pair_forces share the batch kernels: split across the two, both
+# compiled them, 10 s of a 26 s share) and the two about even (2026-12-17, serial compile
+# times: helper 16.4 s, this process 16.9 s, then advance 5.3 s)
+HELPER_KERNELS = ("wall_forces", "_max_of", "_kick_bodies", "rebuild")
+MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "integrate", "elastic_energy")
 
 
 def _signature(fn, arrays: dict):

@@ -22,7 +22,7 @@ sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
 sim.advance(20)
 hits = lambda f: sum(f.stats.cache_hits.values())
 misses = lambda f: sum(f.stats.cache_misses.values())
-print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.compute_forces), precompile._cold(), hits(K.advance))
+print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.pair_forces), precompile._cold(), hits(K.advance))
 """
 
 
