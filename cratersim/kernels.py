@@ -1345,8 +1345,20 @@ def _max_of(a):
     return m
 
 
+# the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
+# types (precompile builds advance's signature from these before the kernels are compiled)
+BY_POINTER = ("integrate", "rebuild", "cross_forces", "pair_forces", "wall_forces", "body_forces")
+POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "cross_forces": "none", "pair_forces": "none",
+                   "wall_forces": "none", "body_forces": "none"}
+
+
+def pointer_kernels() -> tuple:
+    """The dispatchers of BY_POINTER, for a static call of advance (numba links them in)."""
+    return tuple(globals()[name] for name in BY_POINTER)
+
+
 @njit(**JIT)
-def advance(nsteps, resume,
+def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, wall_forces_, body_forces_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
@@ -1355,6 +1367,11 @@ def advance(nsteps, resume,
             bstart, bcand, bhist, bf, bt, bdis, bacc, bovl, bold_start, bold_cand, bold_hist, mark,
             est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip, info):
     """Advance up to nsteps velocity-Verlet steps.  Returns (steps done, status).
+
+    integrate_ ... body_forces_: the kernels of those names (run_advance passes them as function
+    pointers, so that this function's compile does not re-optimise and re-generate their code,
+    as linking them would: about 4 s of a cold start; the MPI engine passes the dispatchers,
+    which links them).
 
     resume=1: the previous call stopped after the drift of a step because a list was full;
     this call finishes that step first (rebuild, forces, kick).
@@ -1378,7 +1395,7 @@ def advance(nsteps, resume,
         if priming:
             mdisp = 0.0
         elif resume == 0:
-            mdisp = integrate(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
+            mdisp = integrate_(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
                               xref, dt, tangent, walls, wslot, fdw, tdw, acc, disp2)
             if owed:
                 _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
@@ -1413,7 +1430,7 @@ def advance(nsteps, resume,
             if dd > half_skin2:
                 need = True
         if need:
-            st = rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
+            st = rebuild_(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
                          nstart, nj, hist, trs, trk, xk, xr,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -1436,17 +1453,17 @@ def advance(nsteps, resume,
         direct = (ip[6] & 2) != 0
         one = np.int64(fp_[11]) - 1  # the grains' one material (rebuild), or -1
         if not direct:
-            cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
+            cross_forces_(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
                          alph, mu, dtf, tangent, one)
-        pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+        pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
                     colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g, (ip[6] & 1) != 0,
                     direct, one)
         if walls:
-            wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
+            wall_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
                         estw, ktrw, alphw, muw, dtf, tangent)
         m = _max_of(ovl)
         if nb > 0:
-            body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
+            body_forces_(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
                         bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, tangent, bovl)
             for b in range(nb):
                 bfrc[b, 0] = 0.0
@@ -1496,7 +1513,7 @@ def advance(nsteps, resume,
             continue
         # (a mode of plain int type, as in the call above: a literal would compile integrate twice)
         closing = KICK if done > 0 else KICK_DRIFT
-        integrate(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw,
+        integrate_(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw,
                   acc, disp2)
         _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
         if m > lim or not (m == m):

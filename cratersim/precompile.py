@@ -23,13 +23,15 @@ import sys
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
             "ghosts": "boolean", "direct": "boolean", "one": "int64"}
-# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile, then the
-# time loop (advance), which links them all.  The split keeps the kernels that share parts in
-# one process (cross_forces and pair_forces share the batch kernels: split across the two, both
-# compiled them, 10 s of a 26 s share) and the two about even (2026-12-17, serial compile
-# times: helper 16.4 s, this process 16.9 s, then advance 5.3 s)
-HELPER_KERNELS = ("wall_forces", "_max_of", "_kick_bodies", "rebuild")
-MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "integrate", "elastic_energy")
+# compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  advance
+# takes the big kernels as function pointers, so it compiles without them, first; the split
+# keeps the kernels that share parts in one process (cross_forces and pair_forces share the
+# batch kernels: split across the two, both compiled them, 10 s of a 26 s share) and the two
+# about even (2026-12-17, each kernel timed in the two processes: advance 3 s, wall_forces 3.3,
+# rebuild 10.6; here, after 1.2 s of imports and set-up, cross 5.0, pair 4.8, body 1.7,
+# integrate 2.5, elastic 1.5)
+HELPER_KERNELS = ("advance", "integrate", "rebuild")
+MAIN_KERNELS = ("cross_forces", "pair_forces", "wall_forces", "body_forces", "elastic_energy")
 
 
 def _signature(fn, arrays: dict):
@@ -48,14 +50,100 @@ def _compile(names, arrays):
     arrays = dict(arrays, a=arrays["disp2"])  # _max_of(a) runs on the displacements
     for name in names:
         fn = getattr(K, name)
-        fn.compile(_signature(fn, arrays))
+        fn.compile(_advance_signature(arrays) if name == "advance" else _signature(fn, arrays))
 
 
 def _arrays(args) -> dict:
     """advance's array arguments by name (kernel_args gives them in advance's order)."""
     from . import kernels as K
-    names = list(inspect.signature(K.advance.py_func).parameters)[2:]
+    names = list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
     return dict(zip(names, args))
+
+
+def _advance_signature(arrays: dict) -> tuple:
+    """advance's argument types, kernels.BY_POINTER typed as function pointers (numba first-class
+    function types), built from the arrays' types and kernels.POINTER_RETURNS alone: advance
+    compiles without those kernels, they are compiled apart (in either process), and its own
+    compile leaves their code alone (linked in, numba optimises and generates it again inside
+    advance: 4 s of the cold start on 2026-12-17)."""
+    import numba
+    from numba import types
+    from . import kernels as K
+    names = list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
+    ftys = tuple(types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
+                 for name in K.BY_POINTER)
+    return (types.int64, types.int64, *ftys, *(numba.typeof(arrays[name]) for name in names))
+
+
+# advance's compiled entry, with the kernels' pointers to pass it, by the arrays' types
+_ENTRIES: dict = {}
+
+
+def _key(args) -> tuple:
+    return tuple((a.dtype.num, a.ndim, a.flags.c_contiguous, a.flags.writeable) for a in args)
+
+
+class _Pointer:
+    """A compiled kernel's address, for a first-class function argument (numba's wrapper address
+    protocol: unboxing a dispatcher instead looks its compiled version up on every call, 40 us
+    each, against 4 us here: the MPI engine calls advance once a step)."""
+
+    def __init__(self, fn, fty):
+        self.fn = fn  # keeps the compiled code alive
+        try:
+            from numba.experimental.function_type import _get_wrapper_address
+            self.addr = int(_get_wrapper_address(fn, fty.signature))
+        except Exception:  # numba internals moved: numba's own (slower) unboxing of the dispatcher
+            self.addr = None
+
+    def arg(self):
+        return self if self.addr is not None else self.fn
+
+    def __wrapper_address__(self):
+        return self.addr
+
+
+def _entry(args):
+    """advance and the kernels it takes, compiled (or loaded from the cache)."""
+    from numba import types
+    from . import kernels as K
+    arrays = _arrays(args)
+    sig = _advance_signature(arrays)
+    ptrs = []
+    for name, fty in zip(K.BY_POINTER, sig[2:]):
+        fn = getattr(K, name)
+        ksig = _signature(fn, arrays)
+        fn.compile(ksig)
+        got = fn.overloads[ksig].signature.return_type
+        if got != fty.signature.return_type:  # a kernel changed: its pointer type would not match
+            raise RuntimeError(f"kernels.{name} returns {got}; kernels.POINTER_RETURNS says "
+                               f"{K.POINTER_RETURNS[name]}")
+        assert isinstance(fty, types.FunctionType)
+        ptrs.append(_Pointer(fn, fty).arg())
+    K.advance.compile(sig)
+    return K.advance.overloads[sig].entry_point, tuple(ptrs)
+
+
+def bound_advance(args):
+    """A function (nsteps, resume) -> (steps done, status) that runs kernels.advance on the
+    arrays args (kernel_args' order), with the kernels of kernels.BY_POINTER as pointers."""
+    from numba.core import config
+    from . import kernels as K
+    if config.DISABLE_JIT:
+        kern = K.pointer_kernels()
+        return lambda nsteps, resume: K.advance(nsteps, resume, *kern, *args)
+    key = _key(args)
+    ent = _ENTRIES.get(key)
+    if ent is None:
+        ent = _ENTRIES[key] = _entry(args)
+    entry, ptrs = ent
+    rest = ptrs + tuple(args)
+    return lambda nsteps, resume: entry(nsteps, resume, *rest)
+
+
+def run_advance(nsteps: int, resume: int, args) -> tuple:
+    """kernels.advance(nsteps, resume, <kernels>, *args): see bound_advance."""
+    return bound_advance(args)(nsteps, resume)
 
 
 def _cold() -> bool:

@@ -12,6 +12,7 @@ import numpy as np
 
 from . import kernels as K
 from .errors import StabilityError
+from .precompile import run_advance
 from .physics.contact import alpha_paper, damping_alpha, effective_modulus, shear_ratio, rayleigh_time, hertz_contact_time
 from .state import State
 
@@ -223,7 +224,7 @@ class Simulation:
         s = self.state
         self.ip[6] = (self.ip[6] & 1) | (2 if numba.get_num_threads() == 1 else 0)
         while True:
-            done, st = K.advance(nsteps - done_total, resume, *self._args(s))
+            done, st = run_advance(nsteps - done_total, resume, self._args(s))
             done_total += done
             self.step += done
             if st == K.OK:

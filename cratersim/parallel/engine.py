@@ -35,6 +35,7 @@ from numba import njit
 
 from .. import kernels as K
 from ..errors import StabilityError
+from ..precompile import bound_advance
 from ..solver import grow_for, kernel_args
 from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
 from .decomp import Decomposition
@@ -315,11 +316,11 @@ class Engine:
         nsteps = int(self.c.allreduce_max([float(nsteps)])[0])
         self._sync_params()
         self.ip[6] = 1 | (2 if numba.get_num_threads() == 1 else 0)
-        args = self._args()
+        step = bound_advance(self._args())
         half_skin = 0.5 * float(self.fp[2])
         dt = float(self.fp[0])
         for _ in range(nsteps):
-            done, status = K.advance(1, 0, *args)
+            done, status = step(1, 0)
             t0 = _time.perf_counter()
             if self.nb:
                 self._body_reduce()
@@ -337,7 +338,7 @@ class Engine:
                 t0 = _time.perf_counter()
                 self.migrate()
                 self.comm_time += _time.perf_counter() - t0
-                args = self._args()
+                step = bound_advance(self._args())
         self.gather()
         return nsteps
 
