@@ -202,7 +202,7 @@ def _cell_of(x, y, z, ox, oy, oz, cs, nx, ny, nz):
     return cz + nz * (cx + nx * cy)
 
 
-@njit(**JIT)
+@njit(**JIT, no_cpython_wrapper=True)
 def bin_particles(pos, fp_, ip, cellid, cell_start, order):
     """Counting sort of particles by cell.  order[a] = old index of the a-th particle."""
     n = pos.shape[0]
@@ -231,7 +231,7 @@ def search_chunks(n):
     return min(256, max(1, n // 256))
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, out, over):
     """The neighbour search: for each particle a, the particles b > a (sorted indices) within
     r_a + r_b + skin, in ascending order (counts[a]: their number).  With z the fastest cell
@@ -292,7 +292,7 @@ def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstar
         over[c] = 1 if w > wmax else 0
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _copy_rows(scr, nj, nstart, n):
     """The rows that scan_pairs (fill = False) wrote chunk by chunk into scr, into the list."""
     nc = search_chunks(n)
@@ -305,7 +305,7 @@ def _copy_rows(scr, nj, nstart, n):
             nj[lo + k] = scr[src + k]
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _permute_vec(a, order, tmp):
     """Rows of a (n x 3m, C order) into the order `order`, three columns at a time through tmp."""
     n = a.shape[0]
@@ -318,7 +318,7 @@ def _permute_vec(a, order, tmp):
                 a[i, c0 + d] = tmp[i, d]
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _permute_sca(a, order, tmp):
     n = a.shape[0]
     for i in prange(n):
@@ -327,7 +327,7 @@ def _permute_sca(a, order, tmp):
         a[i] = tmp[i, 0]
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _permute_int(a, order, itmp):
     n = a.shape[0]
     for i in prange(n):
@@ -336,7 +336,7 @@ def _permute_int(a, order, itmp):
         a[i] = itmp[i]
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
     """New pair (a, b) takes the history of the same particles' pair in the old list."""
     for a in prange(n):
@@ -706,7 +706,7 @@ def _take_history(G, ul, hist, k):
     hist[k, 2] = 0.0
 
 
-@njit(**JITF)
+@njit(**JITF, no_cpython_wrapper=True)
 def _one_material(G, one, est, ktr, alph, mu):
     """Material one's constants into every lane of a batch (one >= 0: all grains are of it, and
     _gather leaves these fields alone; measured on the 25k bed, the forces of a step: 3 % less time on
@@ -721,7 +721,7 @@ def _one_material(G, one, est, ktr, alph, mu):
             G[29 * BST + q] = mu[a, a]
 
 
-@njit(**JITF)
+@njit(**JITF, no_cpython_wrapper=True)
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
     """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q).  A cross pair's
     lane in pair_forces (E[0, q] < 0) is skipped: its values come from its slot, and what
@@ -742,7 +742,7 @@ def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangen
                         alph, mu, tangent, 0)
 
 
-@njit(**JITF)
+@njit(**JITF, no_cpython_wrapper=True)
 def _batch(m, G, O, dt, tangent):
     """Evaluate lanes 0..m-1 of a gathered batch G into O (fields: NGF, NOF).  One contact
     point in the middle of the overlap: lever arms ci + cj = distance, so that contact moments
@@ -812,7 +812,7 @@ def _batch(m, G, O, dt, tangent):
         O[13 * BST + q] = hz
 
 
-@njit(**JITF)
+@njit(**JITF, no_cpython_wrapper=True)
 def _xflush(m, G, O, E, xc, xk, hist, dt, tangent):
     """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots."""
     _batch(m, G, O, dt, tangent)
@@ -868,7 +868,7 @@ def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, x
         _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
 
 
-@njit(**JITF)
+@njit(**JITF, no_cpython_wrapper=True)
 def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts):
     """Sum a batch into the rows and columns of the pair pass (pair_forces), in lane order:
     evaluate the nl lanes (E[0, q]: the pair, or -1 - its cross slot, E[1, q], E[2, q]: the
@@ -1099,7 +1099,7 @@ def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, w
                     whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw, ktrw, alphw, muw, dt, tangent)
 
 
-@njit(**JITF)
+@njit(**JITF, no_cpython_wrapper=True)
 def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, mask,
                 Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, tangent):
     """wall_forces for the slots lo..hi-1."""
@@ -1336,7 +1336,7 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
     return mx
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _max_of(a):
     # max is order independent: safe as a parallel reduction
     m = 0.0
@@ -1529,7 +1529,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
     return done, OK
 
 
-@njit(**JIT)
+@njit(**JIT, no_cpython_wrapper=True)
 def _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent):
     """The closing half kick of the large bodies."""
     for b in range(bvel.shape[0]):

@@ -1,11 +1,15 @@
-"""Cold start on two cores: with an empty kernel cache, a helper process compiles the wall and
-integrator kernels and the list rebuild while this process compiles the pair kernels (cross
-pairs, pair pass), the body kernel and the energy kernel, then the time loop is compiled from the cached
-parts.  Numba compiles on one core; this cuts the wait of the first run after an install or a
-change of the kernels.  `python bench/startup.py` measures it (cold and warm, in fresh
-processes); 2026-12-17, on a host at about half its idle speed, this split and the lighter
-wall and body kernels against the code before them, alternating: 38.7 s against 47.2 s to the
-first step of the 25k bed (serial: about 50 s).
+"""How the time loop is compiled and called, and the cold start on two cores.
+
+kernels.advance takes the big kernels (kernels.BY_POINTER) as function pointers: bound_advance
+compiles them and advance (or loads them from the cache) and calls advance with their addresses.
+Linked in instead, numba optimises and generates every kernel's code again inside advance.
+
+With an empty kernel cache, a helper process compiles advance (it needs only the kernels'
+types), the integrator and the list rebuild while this process compiles the cross-pair, pair,
+wall, body and energy kernels.  Numba compiles on one core; this cuts the wait of the first run
+after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
+warm, in fresh processes): 2026-12-17, late evening, 20.2 s to the end of the first step of
+the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
