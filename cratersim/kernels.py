@@ -1347,18 +1347,28 @@ def _max_of(a):
 
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
-BY_POINTER = ("integrate", "rebuild", "cross_forces", "pair_forces", "wall_forces", "body_forces")
+BY_POINTER = ("integrate", "rebuild", "cross_forces", "pair_forces", "wall_forces", "body_forces", "_max_of",
+              "_kick_bodies")
 POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "cross_forces": "none", "pair_forces": "none",
-                   "wall_forces": "none", "body_forces": "none"}
+                   "wall_forces": "none", "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none"}
 
 
 def pointer_kernels() -> tuple:
-    """The dispatchers of BY_POINTER, for a static call of advance (numba links them in)."""
+    """The kernels of BY_POINTER (with NUMBA_DISABLE_JIT: the Python functions)."""
     return tuple(globals()[name] for name in BY_POINTER)
 
 
-@njit(**JIT)
-def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, wall_forces_, body_forces_,
+def _without_nrt() -> dict:
+    """numba's _nrt=False, where this numba has it: no reference counting of the arrays in a
+    function that allocates none (advance: every call it makes could fail, for numba, and each
+    failure path released all ~80 arrays: 560 calls, half of its compile)."""
+    from numba.core.cpu import CPUTargetOptions
+    return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
+
+
+@njit(**_without_nrt(), **JIT)
+def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, wall_forces_, body_forces_, _max_of_,
+            _kick_bodies_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
@@ -1368,10 +1378,9 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
             est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip, info):
     """Advance up to nsteps velocity-Verlet steps.  Returns (steps done, status).
 
-    integrate_ ... body_forces_: the kernels of those names (run_advance passes them as function
-    pointers, so that this function's compile does not re-optimise and re-generate their code,
-    as linking them would: about 4 s of a cold start; the MPI engine passes the dispatchers,
-    which links them).
+    integrate_ ... _kick_bodies_: the kernels of those names (BY_POINTER), passed as function
+    pointers by precompile.bound_advance, so that this function's compile does not optimise and
+    generate their code once more, as linking them in would (about 4 s of a cold start).
 
     resume=1: the previous call stopped after the drift of a step because a list was full;
     this call finishes that step first (rebuild, forces, kick).
@@ -1389,6 +1398,9 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
     # cold compile, not run time.
     priming = resume == 2
     done = 0
+    # one return (every return of a numba function releases each of its ~80 arrays: seven
+    # returns made the function's code, and its compile, about twice as large)
+    status = OK
     walls = ip[5] != 0
     owed = False  # the closing half kick of the previous step, fused into this step's first pass
     while done < nsteps or priming:
@@ -1398,7 +1410,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
             mdisp = integrate_(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
                               xref, dt, tangent, walls, wslot, fdw, tdw, acc, disp2)
             if owed:
-                _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
+                _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
             for b in range(nb):
                 h = 0.5 * dt * binvm[b]
                 for d in range(3):
@@ -1409,7 +1421,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
                         bdw[b, d] = 0.5 * dt * binvI[b] * btrq[b, d]
                         bomg[b, d] += bdw[b, d]
         else:
-            mdisp = _max_of(disp2)  # resuming after the drift
+            mdisp = _max_of_(disp2)  # resuming after the drift
         resume = 0
         owed = False
         if mdisp == np.inf:
@@ -1418,7 +1430,8 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
                     info[0] = i
                     info[1] = np.nan
                     break
-            return done, BAD_VALUE
+            status = BAD_VALUE
+            break
         # ip[6] & 1: the caller (the MPI engine) decides when lists are rebuilt
         need = priming or ip[8] != 0 or ((ip[6] & 1) == 0 and mdisp > half_skin2)
         for b in range(nb):
@@ -1436,7 +1449,8 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
                          fp_, ip)
             if st != OK:
-                return done, st
+                status = st
+                break
             ip[8] = 0
             for i in range(pos.shape[0]):
                 disp2[i] = 0.0
@@ -1461,7 +1475,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
         if walls:
             wall_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
                         estw, ktrw, alphw, muw, dtf, tangent)
-        m = _max_of(ovl)
+        m = _max_of_(ovl)
         if nb > 0:
             body_forces_(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
                         bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, tangent, bovl)
@@ -1498,7 +1512,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
                     m = max(m, bovl[k])
         if priming:
             fp_[0] = dt
-            return 0, OK
+            break
         done += 1
         # stability guard: overlap beyond the limit (m: the largest over all contacts), or a
         # non-finite value
@@ -1515,18 +1529,20 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
         closing = KICK if done > 0 else KICK_DRIFT
         integrate_(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw,
                   acc, disp2)
-        _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
+        _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
         if m > lim or not (m == m):
             for i in range(pos.shape[0]):
                 if not (ovl[i] <= lim):
                     info[0] = i
                     info[1] = ovl[i]
                     break
-            return done, OVERLAP
+            status = OVERLAP
+            break
         if bad:
             info[0] = -1
-            return done, BAD_VALUE
-    return done, OK
+            status = BAD_VALUE
+            break
+    return done, status
 
 
 @njit(**JIT, no_cpython_wrapper=True)

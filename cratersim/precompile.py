@@ -8,7 +8,7 @@ With an empty kernel cache, a helper process compiles advance (it needs only the
 types), the integrator and the list rebuild while this process compiles the cross-pair, pair,
 wall, body and energy kernels.  Numba compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
-warm, in fresh processes): 2026-12-17, late evening, 20.2 s to the end of the first step of
+warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
 the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
@@ -31,10 +31,10 @@ _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "bo
 # takes the big kernels as function pointers, so it compiles without them, first; the split
 # keeps the kernels that share parts in one process (cross_forces and pair_forces share the
 # batch kernels: split across the two, both compiled them, 10 s of a 26 s share) and the two
-# about even (2026-12-17, each kernel timed in the two processes: advance 3 s, wall_forces 3.3,
-# rebuild 10.6; here, after 1.2 s of imports and set-up, cross 5.0, pair 4.8, body 1.7,
-# integrate 2.5, elastic 1.5)
-HELPER_KERNELS = ("advance", "integrate", "rebuild")
+# about even (2026-12-17, each kernel timed in the two processes: advance 3.6 s, _max_of and
+# _kick_bodies 0.7, integrate 2.3, rebuild 10.4; here, after 1.3 s of imports and set-up, cross
+# 5.3, pair 5.2, walls 3.5, bodies 2.0, energy 1.6)
+HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "integrate", "rebuild")
 MAIN_KERNELS = ("cross_forces", "pair_forces", "wall_forces", "body_forces", "elastic_energy")
 
 
@@ -74,6 +74,7 @@ def _advance_signature(arrays: dict) -> tuple:
     from numba import types
     from . import kernels as K
     names = list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
+    arrays = dict(arrays, a=arrays["disp2"])  # _max_of(a) runs on the displacements
     ftys = tuple(types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
                  for name in K.BY_POINTER)
     return (types.int64, types.int64, *ftys, *(numba.typeof(arrays[name]) for name in names))
@@ -113,6 +114,7 @@ def _entry(args):
     from . import kernels as K
     arrays = _arrays(args)
     sig = _advance_signature(arrays)
+    arrays = dict(arrays, a=arrays["disp2"])
     ptrs = []
     for name, fty in zip(K.BY_POINTER, sig[2:]):
         fn = getattr(K, name)
