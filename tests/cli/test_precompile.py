@@ -22,7 +22,8 @@ sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
 sim.advance(20)
 hits = lambda f: sum(f.stats.cache_hits.values())
 misses = lambda f: sum(f.stats.cache_misses.values())
-print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.pair_forces), precompile._cold(), hits(K.advance))
+print(cold, hits(K.rebuild), misses(K.rebuild), misses(K.pair_forces), precompile._cold(), hits(K.advance),
+      misses(K.advance))
 """
 
 
@@ -35,14 +36,17 @@ def _run(cache, **env):
 
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="the helper runs on a second core")
 def test_cold_cache_compiles_on_two_processes_then_is_warm(tmp_path):
-    cold, rebuild_hits, rebuild_misses, forces_misses, cold_after, _ = _run(tmp_path / "cache")
+    cold, rebuild_hits, rebuild_misses, forces_misses, cold_after, advance_hits, advance_misses = \
+        _run(tmp_path / "cache")
     assert cold == "True" and cold_after == "False"
-    # the helper compiled rebuild (this process loaded it from the cache), this process
-    # compiled the force kernels
+    # the helper compiled rebuild and the time loop (this process loaded them from the cache:
+    # the helper built advance's signature, with the kernels as function pointers, as this
+    # process does), this process compiled the force kernels
     assert int(rebuild_hits) >= 1 and int(rebuild_misses) == 0
+    assert int(advance_hits) >= 1 and int(advance_misses) == 0
     assert int(forces_misses) >= 1
     # the second run finds everything cached and starts no helper
-    cold, rebuild_hits, _, forces_misses, _, advance_hits = _run(tmp_path / "cache")
+    cold, rebuild_hits, _, forces_misses, _, advance_hits, _ = _run(tmp_path / "cache")
     assert cold == "False" and int(forces_misses) == 0
     assert int(advance_hits) >= 1  # the time loop came from the cache
 
