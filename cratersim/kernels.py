@@ -1361,7 +1361,8 @@ def pointer_kernels() -> tuple:
 def _without_nrt() -> dict:
     """numba's _nrt=False, where this numba has it: no reference counting of the arrays in a
     function that allocates none (advance: every call it makes could fail, for numba, and each
-    failure path released all ~80 arrays: 560 calls, half of its compile)."""
+    failure path released its ~80 arrays, 555 NRT_decref calls in its code; without them, and
+    with _max_of and _kick_bodies made pointers at the same time, its compile 5.0 -> 3.6 s)."""
     from numba.core.cpu import CPUTargetOptions
     return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
 
@@ -1380,7 +1381,8 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
 
     integrate_ ... _kick_bodies_: the kernels of those names (BY_POINTER), passed as function
     pointers by precompile.bound_advance, so that this function's compile does not optimise and
-    generate their code once more, as linking them in would (about 4 s of a cold start).
+    generate their code once more, as linking them in would (bench/startup.py, 2026-12-17: the
+    cold start 24.0 -> 21.0 s).
 
     resume=1: the previous call stopped after the drift of a step because a list was full;
     this call finishes that step first (rebuild, forces, kick).
@@ -1393,14 +1395,10 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
     lim = fp_[10]
     # resume == 2, priming: the lists and the forces of the initial state, with dt = 0 so that
     # no history or dissipation is integrated.  It goes through the loop's one rebuild and force
-    # site: numba compiles and links every call site's kernels into this function, so a second
-    # site (or a compute_forces kernel between this loop and the force kernels) costs seconds of
-    # cold compile, not run time.
+    # site, so that the force code (the body sums among it) is written once.
     priming = resume == 2
     done = 0
-    # one return (every return of a numba function releases each of its ~80 arrays: seven
-    # returns made the function's code, and its compile, about twice as large)
-    status = OK
+    status = OK  # one exit (the loop breaks with a status)
     walls = ip[5] != 0
     owed = False  # the closing half kick of the previous step, fused into this step's first pass
     while done < nsteps or priming:
@@ -1525,7 +1523,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
         if done < nsteps and not stop:
             owed = True  # the closing kick goes with the next step's kick and drift
             continue
-        # (a mode of plain int type, as in the call above: a literal would compile integrate twice)
+        # (a mode of plain int type, as in the call above, not a literal)
         closing = KICK if done > 0 else KICK_DRIFT
         integrate_(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw,
                   acc, disp2)

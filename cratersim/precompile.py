@@ -51,17 +51,22 @@ def _signature(fn, arrays: dict):
 
 def _compile(names, arrays):
     from . import kernels as K
-    arrays = dict(arrays, a=arrays["disp2"])  # _max_of(a) runs on the displacements
     for name in names:
         fn = getattr(K, name)
         fn.compile(_advance_signature(arrays) if name == "advance" else _signature(fn, arrays))
 
 
-def _arrays(args) -> dict:
-    """advance's array arguments by name (kernel_args gives them in advance's order)."""
+def _array_names() -> list:
+    """advance's array parameters (after nsteps, resume and the kernels), in its order."""
     from . import kernels as K
-    names = list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
-    return dict(zip(names, args))
+    return list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
+
+
+def _arrays(args) -> dict:
+    """advance's array arguments by name (kernel_args gives them in advance's order), and `a`,
+    the displacements that _max_of(a) runs on."""
+    arrays = dict(zip(_array_names(), args))
+    return dict(arrays, a=arrays["disp2"])
 
 
 def _advance_signature(arrays: dict) -> tuple:
@@ -69,15 +74,13 @@ def _advance_signature(arrays: dict) -> tuple:
     function types), built from the arrays' types and kernels.POINTER_RETURNS alone: advance
     compiles without those kernels, they are compiled apart (in either process), and its own
     compile leaves their code alone (linked in, numba optimises and generates it again inside
-    advance: 4 s of the cold start on 2026-12-17)."""
+    advance: the cold start went from 24.0 to 21.0 s with this, 2026-12-17)."""
     import numba
     from numba import types
     from . import kernels as K
-    names = list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
-    arrays = dict(arrays, a=arrays["disp2"])  # _max_of(a) runs on the displacements
     ftys = tuple(types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
                  for name in K.BY_POINTER)
-    return (types.int64, types.int64, *ftys, *(numba.typeof(arrays[name]) for name in names))
+    return (types.int64, types.int64, *ftys, *(numba.typeof(arrays[name]) for name in _array_names()))
 
 
 # advance's compiled entry, with the kernels' pointers to pass it, by the arrays' types
@@ -114,7 +117,6 @@ def _entry(args):
     from . import kernels as K
     arrays = _arrays(args)
     sig = _advance_signature(arrays)
-    arrays = dict(arrays, a=arrays["disp2"])
     ptrs = []
     for name, fty in zip(K.BY_POINTER, sig[2:]):
         fn = getattr(K, name)
