@@ -10,7 +10,7 @@ ratios measured in this one run.
 
     python bench/bed_throughput.py                 # 25k grains
     python bench/bed_throughput.py --tile 2        # 100k grains
-    python bench/bed_throughput.py --sizes 1,2,4,8 # cost per particle-step, 25k to 1.6M grains
+    python bench/bed_throughput.py --sizes 0.4,1,2,4,9  # cost per particle-step, 10k to 2M grains
 """
 from __future__ import annotations
 
@@ -70,20 +70,29 @@ def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7):
 
 
 def build(bed, tile, projectile=False, **kw):
-    """The bed as a primed Simulation.  projectile: a 3 mm quartz sphere resting on the surface
+    """The bed as a primed Simulation: tiled tile x tile times, or for tile < 1 the lowest
+    fraction tile of its grains (0.4: 10,000 grains).  projectile: a 3 mm quartz sphere resting on the surface
     in the middle of the box (the large-body path: candidate lists and body contacts)."""
     from cratersim.scene import make_simulation
     (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
     Lx, Ly = x1 - x0, y1 - y0
     pos = bed["pos"] - np.array([x0, y0, 0.0])
-    P, R = [], []
-    for i in range(tile):
-        for j in range(tile):
-            P.append(pos + np.array([i * Lx, j * Ly, 0.0]))
-            R.append(bed["radius"])
-    pos = np.concatenate(P)
-    rad = np.concatenate(R)
-    L = (tile * Lx, tile * Ly, max(0.02, float(pos[:, 2].max()) * 1.5))
+    if tile < 1:
+        # a shallower bed: its lowest fraction `tile` of grains (the layers above taken off; a
+        # strip cut out sideways instead lost 80 % of its contacts in 2 ms, as the cut face
+        # relaxed and nothing held it)
+        keep = pos[:, 2] <= np.quantile(pos[:, 2], tile)
+        pos, rad = pos[keep], bed["radius"][keep]
+        L = (Lx, Ly, max(0.02, float(pos[:, 2].max()) * 1.5))
+    else:
+        P, R = [], []
+        for i in range(tile):
+            for j in range(tile):
+                P.append(pos + np.array([i * Lx, j * Ly, 0.0]))
+                R.append(bed["radius"])
+        pos = np.concatenate(P)
+        rad = np.concatenate(R)
+        L = (tile * Lx, tile * Ly, max(0.02, float(pos[:, 2].max()) * 1.5))
     deck = make_deck(L, **kw)
     bodies = None
     if projectile:
@@ -138,7 +147,7 @@ def main(argv=None):
     ap.add_argument("--steps", type=int, default=600)
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--sizes", default="",
-                    help="comma-separated tile counts (e.g. 1,2,4,8: 25k to 1.6M grains): time the full "
+                    help="comma-separated tile counts (e.g. 0.4,1,2,4,9: 10k to 2M grains; a fraction: the bed's lowest part): time the full "
                          "model at each size instead, cost per particle-step and bytes per grain")
     args = ap.parse_args(argv)
     if not Path(args.bed).exists():
@@ -149,7 +158,7 @@ def main(argv=None):
     from rich.table import Table
     bed = read_lammps_data(args.bed)
     if args.sizes:
-        return sizes(bed, [int(t) for t in args.sizes.split(",")], args)
+        return sizes(bed, [float(t) if "." in t else int(t) for t in args.sizes.split(",")], args)
     maxthreads = numba.config.NUMBA_NUM_THREADS
     configs = [("full model", dict()), ("no friction/rotation (mu=0)", dict(friction=False)),
                ("no gravity", dict(gravity=False)), ("no walls", dict(walls=False)),

@@ -1,6 +1,7 @@
 """Where a step's time goes: each kernel of the step timed alone on the peers' settled 25k bed,
 on 1 and 2 threads (best of 5 x 20 calls, 3 x 3 with --tile; the kernels run with dt = 0, so the state does not
-move).  With 2 threads the pair pass is cross (the pairs across row blocks) + pairs.  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
+move).  With 2 threads the pair pass is cross (the pairs across row blocks) + pairs; the pair pass does the
+walls too (pairs+walls; walls = the difference to the pass with the walls masked off).  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
 20 steps.
 
     python bench/phases.py            # the 25k bed
@@ -27,16 +28,22 @@ for thr in (1, 2):
     direct = thr == 1
     g = fp[1]
     one = int(fp[11]) - 1  # the grains' one material (set by the list build), or -1
-    def pairs():
+    def pairs(walls=True):
+        # the pair pass does each row block's wall contacts too: timed with (ip[5], the wall
+        # mask) and without them; walls = the difference
+        mask = ip[5]
+        if not walls:
+            ip[5] = 0
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
                       s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est, t.ktr, t.alph,
-                      t.mu, 0.0, True, g, False, direct, one)
+                      t.mu, 0.0, True, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp, ip,
+                      t.estw, t.ktrw, t.alphw, t.muw)
+        ip[5] = mask
     def cross():
         K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc, s.batg, s.bato, s.bent,
                        t.est, t.ktr, t.alph, t.mu, 0.0, True, one)
-    def walls():
-        K.wall_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.wnum, s.wgrain, s.whist, s.fdw,
-                      s.tdw, s.ovl, fp, ip, t.estw, t.ktrw, t.alphw, t.muw, 0.0, True)
+    def pairs_only():
+        pairs(False)
     def kd():
         K.integrate(K.KICK_DRIFT, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
                     True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
@@ -46,7 +53,8 @@ for thr in (1, 2):
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}
-    for name, f in (("cross", cross), ("pairs", pairs), ("walls", walls), ("kick_drift", kd), ("kick", kk), ("step", whole)):
+    for name, f in (("cross", cross), ("pairs", pairs_only), ("pairs+walls", pairs), ("kick_drift", kd), ("kick", kk),
+                    ("step", whole)):
         if name == "cross" and direct:
             continue  # one thread: no cross pairs (the rows run in order)
         f()
@@ -57,4 +65,5 @@ for thr in (1, 2):
                 f()
             best = min(best, (time.perf_counter() - t0) / CALLS)
         res[name] = best * 1e3 / (STEPS if name == "step" else 1)
+    res["walls"] = res["pairs+walls"] - res["pairs"]
     print(f"{thr} thread(s), {s.n} grains: " + ", ".join(f"{k} {v:.2f} ms" for k, v in res.items()))

@@ -983,7 +983,7 @@ def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq,
 @njit(parallel=True, **JITF)
 def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
                 colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
-                one):
+                one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
     """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
     (this is where forces are zeroed), and adds each pair's reaction to j's column sum.
 
@@ -1000,8 +1000,12 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     buffers (batg, bato, bent, bsum: as many as nblocks(n)).
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
     relative overlap (-1: the pair does not touch).
-    (No max reduction over the rows here: Numba 0.68's parfor pass fails on it in this loop
-    nest; advance takes the guard's maximum with _max_of.)
+    After its rows, each block does the wall contacts of its grains (_wall_slots on
+    the slots of grains lo..hi-1: wgrain is in grain order) and takes the largest relative
+    overlap of its grains (bsum[blk, 9]); the return value is the largest over the blocks, the
+    stability guard's input.  (A max reduction over the rows in the parallel loop would not
+    do: Numba 0.68's parfor pass fails on it in this loop nest.)  Fusing the walls and the
+    maximum here took two parallel regions, and their barriers, off every step.
     """
     n = pos.shape[0]
     nb = 1 if direct else nblocks(n)
@@ -1080,29 +1084,32 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                     nl = np.int64(0)
         _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
         _flush(nl, cur, hi, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
-
-
-@njit(parallel=True, **JITF)
-def wall_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
-                estw, ktrw, alphw, muw, dt, tangent):
-    """Grain-wall contacts of the grains that have a wall slot (within reach of a wall at the
-    last list build: no other grain can touch one before the next build).  The slots are cut
-    into chunks, each done by _wall_slots: a slot writes only its own grain's rows, so the
-    result does not depend on the cut.  (With the contact model inlined into the parallel
-    loop's body the kernel took 8 s of a cold compile, most of it numba's parfor passes; this
-    way 4.5 s, and the pass ran faster: 0.275 against 0.308 ms at 25k on one thread, the two
-    kernels alternating in one process, 2026-12-17.)"""
-    nw = wnum[0]
-    nch = min(nw, 64)
-    for c in prange(nch):
-        _wall_slots(c * nw // nch, (c + 1) * nw // nch, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
-                    whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw, ktrw, alphw, muw, dt, tangent)
+        # the rows' forces are complete: their wall contacts (the slots of grains lo..hi-1, in
+        # grain order), then the block's largest overlap
+        if ip[5] != 0:
+            nw = wnum[0]
+            _wall_slots(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
+                        frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw,
+                        ktrw, alphw, muw, dt, tangent)
+        mb = 0.0
+        for i in range(lo, hi):
+            mb = max(mb, ovl[np.uint64(i)])
+        R[9] = mb
+    m = 0.0
+    for blk in range(nb):
+        m = max(m, bsum[blk, 9])
+    return m
 
 
 @njit(**JITF, no_cpython_wrapper=True)
 def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, mask,
                 Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, tangent):
-    """wall_forces for the slots lo..hi-1."""
+    """Grain-wall contacts of the wall slots lo..hi-1 (called by pair_forces for each row block's
+    grains).  A grain has a slot when it was within reach of a wall at the last list build: no
+    other grain can touch one before the next build.  A slot writes only its own grain's rows.
+    (With the contact model inlined into a parallel loop's body a separate wall kernel took 8 s
+    of a cold compile, most of it numba's parfor passes; as this function 4.5 s, and it ran
+    faster: 0.275 against 0.308 ms at 25k on one thread, 2026-12-17.)"""
     for s in range(lo, hi):
         i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
         ri = rad[i]
@@ -1347,10 +1354,9 @@ def _max_of(a):
 
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
-BY_POINTER = ("integrate", "rebuild", "cross_forces", "pair_forces", "wall_forces", "body_forces", "_max_of",
-              "_kick_bodies")
-POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "cross_forces": "none", "pair_forces": "none",
-                   "wall_forces": "none", "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none"}
+BY_POINTER = ("integrate", "rebuild", "cross_forces", "pair_forces", "body_forces", "_max_of", "_kick_bodies")
+POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "cross_forces": "none", "pair_forces": "float64",
+                   "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none"}
 
 
 def pointer_kernels() -> tuple:
@@ -1368,7 +1374,7 @@ def _without_nrt() -> dict:
 
 
 @njit(**_without_nrt(), **JIT)
-def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, wall_forces_, body_forces_, _max_of_,
+def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, body_forces_, _max_of_,
             _kick_bodies_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
@@ -1467,13 +1473,11 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, w
         if not direct:
             cross_forces_(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
                          alph, mu, dtf, tangent, one)
-        pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
-                    colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g, (ip[6] & 1) != 0,
-                    direct, one)
-        if walls:
-            wall_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wnum, wgrain, whist, fdw, tdw, ovl, fp_, ip,
-                        estw, ktrw, alphw, muw, dtf, tangent)
-        m = _max_of_(ovl)
+        # (the pair pass does the wall contacts too, each block those of its rows' grains, and
+        # returns the largest overlap: two parallel regions and their barriers less per step)
+        m = pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+                         colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g,
+                         (ip[6] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
         if nb > 0:
             body_forces_(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
                         bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, tangent, bovl)

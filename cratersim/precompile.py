@@ -5,8 +5,8 @@ compiles them and advance (or loads them from the cache) and calls advance with 
 Linked in instead, numba optimises and generates every kernel's code again inside advance.
 
 With an empty kernel cache, a helper process compiles advance (it needs only the kernels'
-types), the integrator and the list rebuild while this process compiles the cross-pair, pair,
-wall, body and energy kernels.  Numba compiles on one core; this cuts the wait of the first run
+types), the integrator and the list rebuild while this process compiles the cross-pair, pair (with the walls),
+body and energy kernels.  Numba compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
 warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
 the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
@@ -35,7 +35,7 @@ _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "bo
 # _kick_bodies 0.7, integrate 2.3, rebuild 10.4; here, after 1.3 s of imports and set-up, cross
 # 5.3, pair 5.2, walls 3.5, bodies 2.0, energy 1.6)
 HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "integrate", "rebuild")
-MAIN_KERNELS = ("cross_forces", "pair_forces", "wall_forces", "body_forces", "elastic_energy")
+MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "elastic_energy")
 
 
 def _signature(fn, arrays: dict):
