@@ -15,6 +15,7 @@ ratios measured in this one run.
 from __future__ import annotations
 
 import argparse
+import importlib
 import resource
 import statistics
 import sys
@@ -54,8 +55,8 @@ def read_lammps_data(path):
     return dict(id=a[:, 0].astype(np.int64) - 1, radius=0.5 * a[:, 2], density=a[:, 3], pos=a[:, 4:7], box=box)
 
 
-def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7):
-    from cratersim.deck import validate
+def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim"):
+    validate = importlib.import_module(package + ".deck").validate
     mu = 0.5 if friction else 0.0
     return validate({
         "box": {"size": list(L)},
@@ -69,11 +70,13 @@ def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7):
     }, "bench")
 
 
-def build(bed, tile, projectile=False, **kw):
+def build(bed, tile, projectile=False, package="cratersim", **kw):
     """The bed as a primed Simulation: tiled tile x tile times, or for tile < 1 the lowest
     fraction tile of its grains (0.4: 10,000 grains).  projectile: a 3 mm quartz sphere resting on the surface
-    in the middle of the box (the large-body path: candidate lists and body contacts)."""
-    from cratersim.scene import make_simulation
+    in the middle of the box (the large-body path: candidate lists and body contacts).
+    package: the name the cratersim package to use was imported under (ab_inproc.py loads two
+    trees' in one process)."""
+    make_simulation = importlib.import_module(package + ".scene").make_simulation
     (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
     Lx, Ly = x1 - x0, y1 - y0
     pos = bed["pos"] - np.array([x0, y0, 0.0])
@@ -93,7 +96,7 @@ def build(bed, tile, projectile=False, **kw):
         pos = np.concatenate(P)
         rad = np.concatenate(R)
         L = (tile * Lx, tile * Ly, max(0.02, float(pos[:, 2].max()) * 1.5))
-    deck = make_deck(L, **kw)
+    deck = make_deck(L, package=package, **kw)
     bodies = None
     if projectile:
         rb = 3e-3

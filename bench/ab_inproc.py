@@ -1,0 +1,92 @@
+"""Two source trees of cratersim in one process, on the same settled bed: chunks of steps of the
+one and the other, alternating (and which goes first alternating), and the median of the
+paired ratios.  For differences of a few per cent on a shared, noisy host: ab_trees.py runs
+each tree in processes of its own, minutes apart, and on a loaded host its rounds scattered by
++-15 %; here each pair of chunks runs within a second.  Each tree is imported under a name of
+its own (cratersim_a, cratersim_b: its kernels keep their own cache entries, by file).
+
+    git worktree add /tmp/base <rev>                    # the baseline
+    python bench/ab_inproc.py /tmp/base .               # 2 threads, the 25k bed
+    python bench/ab_inproc.py /tmp/base . --threads 1
+    python bench/ab_inproc.py /tmp/base . --tile 0.4    # the bed's lowest 10,000 grains
+    python bench/ab_inproc.py . .                       # A/A: the method's own bias
+
+Run the A/A once beside an A/B: with two beds in memory the second built ran 0-4 % slower in
+A/A runs on this host (2026-12-18), so a ratio within that of 1 is no difference.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from bed_throughput import DEFAULT_BED, build, read_lammps_data  # noqa: E402
+
+
+def load_tree(tree: Path, name: str):
+    """The tree's cratersim package, imported as `name` (its modules import one another
+    relatively, so they resolve within it)."""
+    pkg = Path(tree).resolve() / "cratersim"
+    spec = importlib.util.spec_from_file_location(name, pkg / "__init__.py", submodule_search_locations=[str(pkg)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("base", type=Path, help="the baseline tree")
+    ap.add_argument("new", type=Path, help="the tree to compare")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--pairs", type=int, default=40, help="paired chunks")
+    ap.add_argument("--chunk", type=int, default=100, help="steps per chunk at 25k grains (scaled by 25k / n)")
+    ap.add_argument("--tile", type=float, default=1, help="as bed_throughput.py's (2: 100k grains, 0.4: 10k)")
+    ap.add_argument("--bed", type=Path, default=DEFAULT_BED, help="LAMMPS data file of a settled bed")
+    args = ap.parse_args(argv)
+    if not args.bed.exists():
+        print(f"no bed at {args.bed} (../shared/peers/ beside the checkout)", file=sys.stderr)
+        return 2
+    import numba
+    numba.set_num_threads(args.threads)
+    bed = read_lammps_data(args.bed)
+    tile = int(args.tile) if args.tile >= 1 else args.tile
+    sims = {}
+    for key, tree in (("base", args.base), ("new", args.new)):
+        load_tree(tree, f"cratersim_{key}")
+        sims[key] = build(bed, tile, package=f"cratersim_{key}")
+    for sim in sims.values():
+        if args.threads == 1:
+            sim.ip[6] |= 2  # the one-thread pair pass, as Simulation.advance sets it
+        else:
+            sim.ip[6] &= ~2
+        sim.advance(60)  # compiles (or loads) and leaves the start behind
+    n = sims["new"].state.n
+    chunk = max(20, int(args.chunk * 25_000 / n))
+    ratios, times = [], {"base": [], "new": []}
+    for r in range(args.pairs):
+        t = {}
+        for key in (("base", "new") if r % 2 == 0 else ("new", "base")):
+            t0 = time.perf_counter()
+            sims[key].advance(chunk)
+            t[key] = time.perf_counter() - t0
+            times[key].append(t[key])
+        ratios.append(t["base"] / t["new"])
+    q1, q3 = np.quantile(ratios, [0.25, 0.75])
+    print(f"{n} grains, {args.threads} thread(s), {args.pairs} paired chunks of {chunk} steps")
+    for key, tree in (("base", args.base), ("new", args.new)):
+        print(f"  {key} {str(tree):30s} {n * chunk / statistics.median(times[key]):.3g} particle-steps/s (median chunk)")
+    print(f"  new / base speed: median {statistics.median(ratios):.3f} of the paired ratios (quartiles {q1:.3f}, "
+          f"{q3:.3f})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
