@@ -1,7 +1,7 @@
 """Where a step's time goes: each kernel of the step timed alone on the peers' settled 25k bed,
 on 1 and 2 threads (best of 5 x 20 calls, 3 x 3 with --tile; the kernels run with dt = 0, so the state does not
-move).  With 2 threads the pair pass is cross (the pairs across row blocks) + pairs; the pair pass does the
-walls too (pairs+walls; walls = the difference to the pass with the walls masked off).  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
+move).  The pair pass does the walls too (pairs+walls; walls = the difference to the pass with the walls masked
+off) and, on 2 threads, the pairs across its row blocks.  A step = the whole velocity-Verlet step through Simulation.advance, in chunks of
 20 steps.
 
     python bench/phases.py            # the 25k bed
@@ -39,9 +39,6 @@ for thr in (1, 2):
                       t.mu, 0.0, True, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp, ip,
                       t.estw, t.ktrw, t.alphw, t.muw)
         ip[5] = mask
-    def cross():
-        K.cross_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.rad, s.mass, s.mat, s.nj, s.hist, s.trs, s.xk, s.xr, s.xc, s.batg, s.bato, s.bent,
-                       t.est, t.ktr, t.alph, t.mu, 0.0, True, one)
     def pairs_only():
         pairs(False)
     def kd():
@@ -53,10 +50,7 @@ for thr in (1, 2):
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}
-    for name, f in (("cross", cross), ("pairs", pairs_only), ("pairs+walls", pairs), ("kick_drift", kd), ("kick", kk),
-                    ("step", whole)):
-        if name == "cross" and direct:
-            continue  # one thread: no cross pairs (the rows run in order)
+    for name, f in (("pairs", pairs_only), ("pairs+walls", pairs), ("kick_drift", kd), ("kick", kk), ("step", whole)):
         f()
         best = 1e9
         for _ in range(BEST):

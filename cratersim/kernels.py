@@ -12,10 +12,12 @@ Conventions
   With one thread the rows run in order and j's reaction goes straight into j's column sum.
   With more, the rows are cut into nblocks(n) blocks of consecutive rows (a function of n alone,
   never of the thread count) run in parallel, each in order; a pair whose j lies in a later
-  block ("cross" pair) is evaluated first into its slot xc[trk[k]] (the slots of column j are
-  trs[j]..trs[j+1], in row order; xk/xr give each slot's pair and row), so that every sum adds
-  the same terms in the same order as with one thread (pair_forces).  Only the cross pairs
-  (~20 % at 25k grains, fewer for larger beds) are stored: no per-pair force array.
+  block ("cross" pair) is evaluated by both blocks, from the same inputs with the same code:
+  by j's block first, into its slot xc[trk[k]] (the slots of column j are trs[j]..trs[j+1], in
+  row order; xk/xr give each slot's pair and row), for j's column sum and the new history, and
+  by i's block in its walk, for i's row sum; so every sum adds the same terms in the same
+  order as with one thread (pair_forces).  Only the cross pairs (~3 % at 25k grains in 2
+  blocks) are stored: no per-pair force array.
   The touching pairs are evaluated in batches from gathered buffers (_lanes, _batch, _flush),
   summed in the order the rows list them.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
@@ -706,6 +708,15 @@ def _take_history(G, ul, hist, k):
     hist[k, 2] = 0.0
 
 
+@njit(inline="always", **JITF)
+def _peek_history(G, ul, hist, k):
+    """_take_history for a cross pair: read only (both its blocks read it during the pass;
+    pair_forces writes it, new or cleared, after)."""
+    G[30 * BST + ul] = hist[k, 0]
+    G[31 * BST + ul] = hist[k, 1]
+    G[32 * BST + ul] = hist[k, 2]
+
+
 @njit(**JITF, no_cpython_wrapper=True)
 def _one_material(G, one, est, ktr, alph, mu):
     """Material one's constants into every lane of a batch (one >= 0: all grains are of it, and
@@ -723,23 +734,19 @@ def _one_material(G, one, est, ktr, alph, mu):
 
 @njit(**JITF, no_cpython_wrapper=True)
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
-    """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q).  A cross pair's
-    lane in pair_forces (E[0, q] < 0) is skipped: its values come from its slot, and what
-    _batch makes of the lane's stale fields is never read."""
+    """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
     # two loops, each with its own constant: a branch on `one` inside the one loop made the
     # gather slower on both paths (measured: 3.5 -> 4.3 ms of a 25k pair pass, one thread)
     if one < 0:
         for q in range(m):
             uq = np.uint64(q)
-            if E[0, uq] >= 0:
-                _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
-                        alph, mu, tangent, -1)
+            _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
+                    alph, mu, tangent, -1)
     else:
         for q in range(m):
             uq = np.uint64(q)
-            if E[0, uq] >= 0:
-                _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
-                        alph, mu, tangent, 0)
+            _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
+                    alph, mu, tangent, 0)
 
 
 @njit(**JITF, no_cpython_wrapper=True)
@@ -813,66 +820,56 @@ def _batch(m, G, O, dt, tangent):
 
 
 @njit(**JITF, no_cpython_wrapper=True)
-def _xflush(m, G, O, E, xc, xk, hist, dt, tangent):
-    """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots."""
+def _xflush(m, G, O, E, xc, dt, tangent):
+    """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots, the new
+    history too (columns 11-13: the pair's row block reads hist meanwhile; pair_forces copies
+    it back after the pass)."""
     _batch(m, G, O, dt, tangent)
     for q in range(m):
         s = np.uint64(E[0, q])
-        for c in range(11):
+        for c in range(14 if tangent else 11):
             xc[s, c] = O[c * BST + q]
-        if tangent:
-            k = np.uint64(xk[s])
-            hist[k, 0] = O[11 * BST + q]
-            hist[k, 1] = O[12 * BST + q]
-            hist[k, 2] = O[13 * BST + q]
-
-
-@njit(parallel=True, **JITF)
-def cross_forces(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent,
-                 est, ktr, alph, mu, dt, tangent, one):
-    """Phase 1 of the threaded pair pass (pair_forces): every cross pair into its slot of xc
-    (column 10 = -1: the pair does not touch), in batches, the slots cut into as many runs as
-    there are batch buffers, in parallel.  A kernel of its own, so that a cold start compiles
-    it beside pair_forces (cratersim/precompile.py)."""
-    n = pos.shape[0]
-    ns = trs[n]
-    nr = batg.shape[0]
-    for r in prange(nr):
-        G = batg[r]
-        O = bato[r]
-        E = bent[r]
-        _one_material(G, one, est, ktr, alph, mu)
-        m = np.int64(0)  # not a literal 0: numba would compile the batch kernels for it too
-        for s in range(r * ns // nr, (r + 1) * ns // nr):
-            # every slot is written to lane m, which the next one overwrites if the pair does
-            # not touch (no branch: whether a listed pair touches is a coin flip for the CPU)
-            us = np.uint64(s)
-            k = np.uint64(xk[us])
-            i = np.uint64(xr[us])
-            j = np.uint64(nj[k])
-            dx = pos[j, 0] - pos[i, 0]
-            dy = pos[j, 1] - pos[i, 1]
-            dz = pos[j, 2] - pos[i, 2]
-            rs = rad[i] + rad[j]
-            ul = np.uint64(m)
-            _put_lane(G, E, ul, dx, dy, dz, s, i, j)
-            if tangent:
-                _take_history(G, ul, hist, k)
-            xc[us, 10] = -1.0
-            m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
-            if m == BATCH:
-                _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-                _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
-                m = np.int64(0)
-        _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-        _xflush(m, G, O, E, xc, xk, hist, dt, tangent)
 
 
 @njit(**JITF, no_cpython_wrapper=True)
-def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts):
+def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr, alph, mu, dt,
+                tangent, one):
+    """The cross pairs of slots s0..s1-1 (their j in this row block, their row i in an earlier
+    one) into their slots of xc (column 10 = -1: the pair does not touch), in batches, for the
+    block's column sums (pair_forces).  The row's block evaluates the same pairs from the same
+    inputs with the same code for its row sums, so the two agree to the bit."""
+    m = np.int64(0)  # not a literal 0: numba would compile the batch kernels for it too
+    for s in range(s0, s1):
+        # every slot is written to lane m, which the next one overwrites if the pair does
+        # not touch (no branch: whether a listed pair touches is a coin flip for the CPU)
+        us = np.uint64(s)
+        k = np.uint64(xk[us])
+        i = np.uint64(xr[us])
+        j = np.uint64(nj[k])
+        dx = pos[j, 0] - pos[i, 0]
+        dy = pos[j, 1] - pos[i, 1]
+        dz = pos[j, 2] - pos[i, 2]
+        rs = rad[i] + rad[j]
+        ul = np.uint64(m)
+        _put_lane(G, E, ul, dx, dy, dz, s, i, j)
+        if tangent:
+            _peek_history(G, ul, hist, k)
+        xc[us, 10] = -1.0
+        m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
+        if m == BATCH:
+            _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
+            _xflush(m, G, O, E, xc, dt, tangent)
+            m = np.int64(0)
+    _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
+    _xflush(m, G, O, E, xc, dt, tangent)
+
+
+@njit(**JITF, no_cpython_wrapper=True)
+def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts):
     """Sum a batch into the rows and columns of the pair pass (pair_forces), in lane order:
-    evaluate the nl lanes (E[0, q]: the pair, or -1 - its cross slot, E[1, q], E[2, q]: the
-    grains i and j), add them, a cross pair from its slot, and write the histories back; rows
+    evaluate the nl lanes (E[0, q]: the pair, or -1 for a cross pair, E[1, q], E[2, q]: the
+    grains i and j), add them, and write the histories back (a cross pair adds to its row
+    only: its column and history are its column block's, from its slot); rows
     cur..upto-1 are complete after this one and get their totals; the open row's partial sums
     stay in R.  Returns upto."""
     if nl > 0:
@@ -916,17 +913,17 @@ def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq,
             break
         k = E[0, q]
         uj = np.uint64(E[2, q])
+        fx = O[q]
+        fy = O[BST + q]
+        fz = O[2 * BST + q]
+        cx = O[3 * BST + q]
+        cy = O[4 * BST + q]
+        cz = O[5 * BST + q]
+        ci = O[6 * BST + q]
+        dsn = O[8 * BST + q]
+        dst = O[9 * BST + q]
+        r_over = O[10 * BST + q]
         if k >= 0:
-            fx = O[q]
-            fy = O[BST + q]
-            fz = O[2 * BST + q]
-            cx = O[3 * BST + q]
-            cy = O[4 * BST + q]
-            cz = O[5 * BST + q]
-            ci = O[6 * BST + q]
-            dsn = O[8 * BST + q]
-            dst = O[9 * BST + q]
-            r_over = O[10 * BST + q]
             colf[uj, 0] -= fx
             colf[uj, 1] -= fy
             colf[uj, 2] -= fz
@@ -939,18 +936,6 @@ def _flush(nl, cur, upto, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq,
                 hist[uk, 0] = O[11 * BST + q]
                 hist[uk, 1] = O[12 * BST + q]
                 hist[uk, 2] = O[13 * BST + q]
-        else:
-            sl = np.uint64(-1 - k)
-            fx = xc[sl, 0]
-            fy = xc[sl, 1]
-            fz = xc[sl, 2]
-            cx = xc[sl, 3]
-            cy = xc[sl, 4]
-            cz = xc[sl, 5]
-            ci = xc[sl, 6]
-            dsn = xc[sl, 8]
-            dst = xc[sl, 9]
-            r_over = xc[sl, 10]
         fxi += fx
         fyi += fy
         fzi += fz
@@ -989,17 +974,20 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
 
     direct (one thread): the rows run in order and j's reaction goes into its column sum
     colf/colt[j], complete when row j is reached (every row < j is done).
-    Otherwise the rows are cut into nblocks(n) blocks run in parallel, each in order.  Phase 1
-    (cross_forces, called first) evaluates the cross pairs (j in a later block) into their
-    slots xc, in parallel; phase 2 (here) starts each column sum from its cross slots (rows of
-    earlier blocks, in row order), then runs the block's rows as the direct mode does, reading
-    cross pairs back from their slots.  Every column and row sum thus adds the same terms in
-    the same order as the direct mode: results are bitwise the same on any number of threads.
+    Otherwise the rows are cut into nblocks(n) blocks run in parallel, each in order.  A block
+    first evaluates the cross pairs into its columns (rows i of earlier blocks: _cross_eval,
+    into their slots xc, the new history too) and starts each column sum from them, in row
+    order; then it runs its rows as the direct mode does, its own cross pairs (j in a later
+    block) among them, evaluated again from the same inputs (the history is only read during
+    the pass: the copy back from the slots comes after it), added to the row sums only.  Every
+    column and row sum thus adds the same terms in the same order as the direct mode: results
+    are bitwise the same on any number of threads.  (The cross pairs were a parallel region of
+    their own before the pass until 2026-12-18: one barrier more per step.)
     Within a block the touching pairs are evaluated in batches (_lanes, _batch, _flush): the
     walk lists them in row order and a flush sums them in that order.  Each block has its batch
     buffers (batg, bato, bent, bsum: as many as nblocks(n)).
-    xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, and the
-    relative overlap (-1: the pair does not touch).
+    xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, the
+    relative overlap (-1: the pair does not touch), the new history (3).
     After its rows, each block does the wall contacts of its grains (_wall_slots on
     the slots of grains lo..hi-1: wgrain is in grain order) and takes the largest relative
     overlap of its grains (bsum[blk, 9]); the return value is the largest over the blocks, the
@@ -1012,6 +1000,15 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     for blk in prange(nb):
         lo = blk * n // nb
         hi = (blk + 1) * n // nb
+        G = batg[blk]
+        O = bato[blk]
+        E = bent[blk]
+        R = bsum[blk]
+        _one_material(G, one, est, ktr, alph, mu)
+        if not direct:
+            # the cross pairs into this block's columns (rows of earlier blocks) into their slots
+            _cross_eval(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
+                        alph, mu, dt, tangent, one)
         for j in range(lo, hi):
             fx = 0.0
             fy = 0.0
@@ -1037,17 +1034,12 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 colt[j, 0] = tx
                 colt[j, 1] = ty
                 colt[j, 2] = tz
-        G = batg[blk]
-        O = bato[blk]
-        E = bent[blk]
-        R = bsum[blk]
         for c in range(9):
             R[c] = 0.0
-        _one_material(G, one, est, ktr, alph, mu)
         # indices loaded from memory are made unsigned: numba wraps every signed index (a
         # negative one counts from the end), an unsigned one goes straight to the address
         # (measured: ~8 % of a step)
-        nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see cross_forces)
+        nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see _cross_eval)
         cur = lo  # the first row without its total
         for i in range(lo, hi):
             ui = np.uint64(i)
@@ -1058,8 +1050,9 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
             for k in range(nstart[ui], nstart[ui + 1]):
                 # every pair is written to lane nl, which the next one overwrites if the pair
                 # does not touch (no branch: whether a listed pair touches is a coin flip for
-                # the CPU, measured: 0.7 of 1.8 ms in the walk).  A cross pair takes a lane
-                # too (its values come from its slot), so that the sums keep the row order.
+                # the CPU, measured: 0.7 of 1.8 ms in the walk).  A cross pair (j in a later
+                # block) is evaluated here too, for the row's sum (tag -1: its column and
+                # history are its column block's, which evaluates it from the same inputs)
                 uk = np.uint64(k)
                 j = nj[uk]
                 uj = np.uint64(j)
@@ -1068,22 +1061,20 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
                 dz = pos[uj, 2] - zi
                 rs = ri + rad[uj]
                 ul = np.uint64(nl)
-                if j >= hi:
-                    sl = trk[uk]
-                    _put_lane(G, E, ul, dx, dy, dz, -1 - sl, i, j)
-                    nl += 1 if xc[np.uint64(sl), 10] >= 0.0 else 0
-                else:
-                    _put_lane(G, E, ul, dx, dy, dz, k, i, j)
-                    if tangent:
+                _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
+                if tangent:
+                    if j < hi:
                         _take_history(G, ul, hist, uk)
-                    nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
+                    else:
+                        _peek_history(G, ul, hist, uk)
+                nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
                 if nl == BATCH:
                     _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-                    cur = _flush(nl, cur, i, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
+                    cur = _flush(nl, cur, i, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
                                  tangent, ghosts)
                     nl = np.int64(0)
         _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-        _flush(nl, cur, hi, G, O, E, R, xc, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
+        _flush(nl, cur, hi, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
         # the rows' forces are complete: their wall contacts (the slots of grains lo..hi-1, in
         # grain order), then the block's largest overlap
         if ip[5] != 0:
@@ -1098,6 +1089,16 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     m = 0.0
     for blk in range(nb):
         m = max(m, bsum[blk, 9])
+    if tangent and not direct:
+        # the cross pairs' histories (read-only during the pass): a touching pair's new one from
+        # its slot, cleared for one that does not touch (as _take_history leaves it)
+        for q in range(trs[n]):
+            uq = np.uint64(q)
+            k = np.uint64(xk[uq])
+            t = xc[uq, 10] >= 0.0
+            hist[k, 0] = xc[uq, 11] if t else 0.0
+            hist[k, 1] = xc[uq, 12] if t else 0.0
+            hist[k, 2] = xc[uq, 13] if t else 0.0
     return m
 
 
@@ -1354,8 +1355,8 @@ def _max_of(a):
 
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
-BY_POINTER = ("integrate", "rebuild", "cross_forces", "pair_forces", "body_forces", "_max_of", "_kick_bodies")
-POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "cross_forces": "none", "pair_forces": "float64",
+BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies")
+POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "pair_forces": "float64",
                    "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none"}
 
 
@@ -1374,7 +1375,7 @@ def _without_nrt() -> dict:
 
 
 @njit(**_without_nrt(), **JIT)
-def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, body_forces_, _max_of_,
+def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _max_of_,
             _kick_bodies_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
@@ -1461,7 +1462,7 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, b
             for b in range(nb):
                 for d in range(3):
                     bxref[b, d] = bpos[b, d]
-        # the forces: cross pairs (threads), the pair pass, walls, the bodies; m = the largest
+        # the forces: the pair pass (cross pairs and walls in it), the bodies; m = the largest
         # overlap over all contacts
         if priming:
             fp_[0] = 0.0
@@ -1470,11 +1471,9 @@ def advance(nsteps, resume, integrate_, rebuild_, cross_forces_, pair_forces_, b
         # ip[6] & 2: the caller runs one thread (get_num_threads() here would make this uncacheable)
         direct = (ip[6] & 2) != 0
         one = np.int64(fp_[11]) - 1  # the grains' one material (rebuild), or -1
-        if not direct:
-            cross_forces_(pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, trs, xk, xr, xc, batg, bato, bent, est, ktr,
-                         alph, mu, dtf, tangent, one)
-        # (the pair pass does the wall contacts too, each block those of its rows' grains, and
-        # returns the largest overlap: two parallel regions and their barriers less per step)
+        # (the pair pass does the cross pairs and the wall contacts too, each block those of its
+        # grains, and returns the largest overlap: three parallel regions and their barriers
+        # less per step)
         m = pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
                          colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g,
                          (ip[6] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)

@@ -5,8 +5,8 @@ compiles them and advance (or loads them from the cache) and calls advance with 
 Linked in instead, numba optimises and generates every kernel's code again inside advance.
 
 With an empty kernel cache, a helper process compiles advance (it needs only the kernels'
-types), the integrator and the list rebuild while this process compiles the cross-pair, pair (with the walls),
-body and energy kernels.  Numba compiles on one core; this cuts the wait of the first run
+types) and the list rebuild while this process compiles the pair pass (with the cross pairs
+and the walls), the body, energy and integrator kernels.  Numba compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
 warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
 the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
@@ -29,13 +29,14 @@ _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "bo
             "ghosts": "boolean", "direct": "boolean", "one": "int64"}
 # compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  advance
 # takes the big kernels as function pointers, so it compiles without them, first; the split
-# keeps the kernels that share parts in one process (cross_forces and pair_forces share the
-# batch kernels: split across the two, both compiled them, 10 s of a 26 s share) and the two
-# about even (2026-12-17, each kernel timed in the two processes: advance 3.6 s, _max_of and
-# _kick_bodies 0.7, integrate 2.3, rebuild 10.4; here, after 1.3 s of imports and set-up, cross
-# 5.3, pair 5.2, walls 3.5, bodies 2.0, energy 1.6)
-HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "integrate", "rebuild")
-MAIN_KERNELS = ("cross_forces", "pair_forces", "body_forces", "elastic_energy")
+# keeps the kernels that share parts in one process (pair_forces links the batch kernels, and
+# body_forces and elastic_energy parts of the contact model) and the two about even
+# (2026-12-18, night, a loaded host, each kernel timed in the two processes with the integrator
+# in the helper: advance 4.7 s, _max_of and _kick_bodies 1.1, integrate 4.2, rebuild 17.6;
+# here, after 1.9 s of imports and set-up, pair 15.3 (with the cross pairs and walls in it),
+# bodies 2.4, energy 1.8: the helper ended 6.6 s after this process, so the integrator moved)
+HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "rebuild")
+MAIN_KERNELS = ("pair_forces", "body_forces", "elastic_energy", "integrate")
 
 
 def _signature(fn, arrays: dict):

@@ -167,7 +167,7 @@ class State:
     def _alloc_cross(self, cap: int):
         # the threaded pair pass's cross pairs (kernels.pair_forces): their slots, pair and row
         self.cross_cap = cap
-        self.xc = np.zeros((cap, 11))
+        self.xc = np.zeros((cap, 14))
         self.xk = np.zeros(cap, np.int32)
         self.xr = np.zeros(cap, np.int32)
 

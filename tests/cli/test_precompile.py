@@ -1,4 +1,4 @@
-"""Cold start: with an empty kernel cache the list rebuild and the integrator are compiled by a
+"""Cold start: with an empty kernel cache the list rebuild and the time loop are compiled by a
 helper process while this one compiles the force kernels (cratersim/precompile.py)."""
 import os
 import subprocess
