@@ -82,7 +82,7 @@ def build(bed, tile, projectile=False, package="cratersim", **kw):
     pos = bed["pos"] - np.array([x0, y0, 0.0])
     if tile < 1:
         # a shallower bed: its lowest fraction `tile` of grains (the layers above taken off; a
-        # strip cut out sideways instead lost 80 % of its contacts in 2 ms, as the cut face
+        # strip cut out sideways instead lost 80 % of its contacts in 1.7 ms, as the cut face
         # relaxed and nothing held it)
         keep = pos[:, 2] <= np.quantile(pos[:, 2], tile)
         pos, rad = pos[keep], bed["radius"][keep]

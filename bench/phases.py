@@ -35,7 +35,7 @@ for thr in (1, 2):
         if not walls:
             ip[5] = 0
         K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
-                      s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est, t.ktr, t.alph,
+                      s.hist, s.trs, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est, t.ktr, t.alph,
                       t.mu, 0.0, True, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp, ip,
                       t.estw, t.ktrw, t.alphw, t.muw)
         ip[5] = mask

@@ -13,7 +13,7 @@ Conventions
   With more, the rows are cut into nblocks(n) blocks of consecutive rows (a function of n alone,
   never of the thread count) run in parallel, each in order; a pair whose j lies in a later
   block ("cross" pair) is evaluated by both blocks, from the same inputs with the same code:
-  by j's block first, into its slot xc[trk[k]] (the slots of column j are trs[j]..trs[j+1], in
+  by j's block first, into its slot of xc (the slots of column j are trs[j]..trs[j+1], in
   row order; xk/xr give each slot's pair and row), for j's column sum and the new history, and
   by i's block in its walk, for i's row sum; so every sum adds the same terms in the same
   order as with one thread (pair_forces).  Only the cross pairs (~3 % at 25k grains in 2
@@ -378,10 +378,10 @@ def nblocks(n):
 
 
 @njit(**JIT)
-def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
-    """trk[k] = the slot of cross pair k (-1 for a pair within one block); the slots of column
-    j are trs[j]..trs[j + 1], ordered by row; xk/xr[slot] = the pair and its row.  Returns the
-    number of cross pairs (the slots are assigned only when they fit in xk)."""
+def _cross_slots(nstart, nj, n, trs, xk, xr):
+    """The cross pairs' slots: those of column j are trs[j]..trs[j + 1], ordered by row;
+    xk/xr[slot] = the pair and its row.  Returns the number of cross pairs (the slots are
+    assigned only when they fit in xk)."""
     nb = nblocks(n)
     for i in range(n + 1):
         trs[i] = 0
@@ -403,10 +403,8 @@ def _cross_slots(nstart, nj, n, trs, trk, xk, xr):
         hi = (b + 1) * n // nb
         for k in range(nstart[lo], nstart[hi]):
             j = nj[k]
-            trk[k] = -1
             if j >= hi:
                 q = fill[j]
-                trk[k] = q
                 xk[q] = k
                 # the row: the last a with nstart[a] <= k
                 xr[q] = lo + np.searchsorted(nstart[lo:hi + 1], k, side="right") - 1
@@ -441,8 +439,8 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
     fill = n >= 0  # True
-    # the search, into the scratch of trk (the cross slots' index of each pair, set anew below):
-    # the rows are copied into nj once the old list's histories are taken
+    # the search, into trk (pair-sized scratch of the list build): the rows are copied into nj
+    # once the old list's histories are taken
     over = np.zeros(search_chunks(n), np.int64)
     scan_pairs(not fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, trk, over)
     total = 0
@@ -564,7 +562,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         _copy_rows(trk, nj, nstart, n)
     if tangent:
         _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
-    ncross = _cross_slots(nstart, nj, n, trs, trk, xk, xr)
+    ncross = _cross_slots(nstart, nj, n, trs, xk, xr)
     # body candidates in the new indexing, with their history
     if nb > 0:
         skin = fp_[2]
@@ -697,24 +695,22 @@ def _put_lane(G, E, ul, dx, dy, dz, tag, i, j):
 
 
 @njit(inline="always", **JITF)
-def _take_history(G, ul, hist, k):
-    """The history of pair k goes with lane ul; a pair that does not touch keeps it cleared (a
-    touching one gets its new history when the batch is summed)."""
+def _peek_history(G, ul, hist, k):
+    """The history of pair k into lane ul, read only (a cross pair: both its blocks read it during
+    the pass; pair_forces writes it, new or cleared, after)."""
     G[30 * BST + ul] = hist[k, 0]
     G[31 * BST + ul] = hist[k, 1]
     G[32 * BST + ul] = hist[k, 2]
-    hist[k, 0] = 0.0
-    hist[k, 1] = 0.0
-    hist[k, 2] = 0.0
 
 
 @njit(inline="always", **JITF)
-def _peek_history(G, ul, hist, k):
-    """_take_history for a cross pair: read only (both its blocks read it during the pass;
-    pair_forces writes it, new or cleared, after)."""
-    G[30 * BST + ul] = hist[k, 0]
-    G[31 * BST + ul] = hist[k, 1]
-    G[32 * BST + ul] = hist[k, 2]
+def _take_history(G, ul, hist, k):
+    """The history of pair k goes with lane ul; a pair that does not touch keeps it cleared (a
+    touching one gets its new history when the batch is summed)."""
+    _peek_history(G, ul, hist, k)
+    hist[k, 0] = 0.0
+    hist[k, 1] = 0.0
+    hist[k, 2] = 0.0
 
 
 @njit(**JITF, no_cpython_wrapper=True)
@@ -966,7 +962,7 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
 
 
 @njit(parallel=True, **JITF)
-def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, xk, xr, xc,
                 colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
                 one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
     """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
@@ -1474,7 +1470,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         # (the pair pass does the cross pairs and the wall contacts too, each block those of its
         # grains, and returns the largest overlap: three parallel regions and their barriers
         # less per step)
-        m = pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, trk, xk, xr, xc,
+        m = pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, xk, xr, xc,
                          colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g,
                          (ip[6] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
         if nb > 0:

@@ -16,7 +16,7 @@ def batch_buffers(n: int) -> dict:
     from .kernels import BATCH, BST, NGF, NOF, nblocks
     nbk = int(nblocks(n))
     return {"batg": ((nbk, NGF * BST), np.float64), "bato": ((nbk, NOF * BST), np.float64),
-            "bent": ((nbk, 3, BATCH), np.int32), "bsum": ((nbk, 16), np.float64)}  # 9 sums, padded to two cache lines
+            "bent": ((nbk, 3, BATCH), np.int32), "bsum": ((nbk, 16), np.float64)}  # 9 sums + the block's max overlap: 2 cache lines
 
 
 def batch_bytes(n: int) -> int:
@@ -110,7 +110,7 @@ class State:
         self.pair_cap = cap
         # pair-sized index arrays are int32 (a list of up to 2^31 pairs): 12 bytes a pair less
         self.nj = np.zeros(cap, np.int32)
-        self.trk = np.zeros(cap, np.int32)
+        self.trk = np.zeros(cap, np.int32)  # the list build's scratch (kernels.rebuild)
         self.hist = np.zeros((cap if t else 1, 3))
 
     def _alloc_walls(self, cap: int):
@@ -178,7 +178,7 @@ class State:
     def grow_pairs(self, need: int):
         """Enlarge the pair arrays, keeping the live list (history included)."""
         npair = int(self.nstart[self.n])
-        keep = {k: getattr(self, k)[:npair].copy() for k in ("nj", "hist", "trk")}
+        keep = {k: getattr(self, k)[:npair].copy() for k in ("nj", "hist")}
         self._alloc_pairs(int(need * 1.3) + 64)
         for k, v in keep.items():
             if getattr(self, k).shape[0] >= v.shape[0]:
