@@ -12,7 +12,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numba
 from bed_throughput import DEFAULT_BED, build, read_lammps_data
-from cratersim import kernels as K
+from cratersim import kernels as K, precompile
 import argparse
 ap = argparse.ArgumentParser()
 ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (8: 1.6M grains)")
@@ -22,6 +22,7 @@ CALLS, BEST = (20, 5) if TILE == 1 else (3, 3)
 sim = build(read_lammps_data(DEFAULT_BED), TILE)
 sim.advance(50)
 s, t, fp, ip = sim.state, sim.tables, sim.fp, sim.ip
+pair_forces = precompile.bound_kernel("pair_forces", sim._args(s))  # its cross-pair and wall kernels bound
 for thr in (1, 2):
     numba.set_num_threads(thr)
     ip[6] = 2 if thr == 1 else 0
@@ -34,10 +35,10 @@ for thr in (1, 2):
         mask = ip[5]
         if not walls:
             ip[5] = 0
-        K.pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
-                      s.hist, s.trs, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est, t.ktr, t.alph,
-                      t.mu, 0.0, True, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp, ip,
-                      t.estw, t.ktrw, t.alphw, t.muw)
+        pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
+                    s.hist, s.trs, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est,
+                    t.ktr, t.alph, t.mu, 0.0, True, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp,
+                    ip, t.estw, t.ktrw, t.alphw, t.muw)
         ip[5] = mask
     def pairs_only():
         pairs(False)

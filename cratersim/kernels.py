@@ -962,7 +962,8 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
 
 
 @njit(parallel=True, **JITF)
-def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, xk, xr, xc,
+def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs,
+                xk, xr, xc,
                 colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
                 one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
     """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
@@ -990,6 +991,10 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
     stability guard's input.  (A max reduction over the rows in the parallel loop would not
     do: Numba 0.68's parfor pass fails on it in this loop nest.)  Fusing the walls and the
     maximum here took two parallel regions, and their barriers, off every step.
+    _cross_eval_ and _wall_slots_ are those kernels, passed as function pointers (as advance
+    takes its kernels: precompile), so that this function's compile does not optimise and
+    generate their code once more: 14.5 -> 7.7 s (and 3.1 + 2.2 s for them, one in each of the
+    cold start's processes), the same results to the bit, the same speed (called once a block).
     """
     n = pos.shape[0]
     nb = 1 if direct else nblocks(n)
@@ -1003,7 +1008,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         _one_material(G, one, est, ktr, alph, mu)
         if not direct:
             # the cross pairs into this block's columns (rows of earlier blocks) into their slots
-            _cross_eval(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
+            _cross_eval_(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
                         alph, mu, dt, tangent, one)
         for j in range(lo, hi):
             fx = 0.0
@@ -1075,7 +1080,7 @@ def pair_forces(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj
         # grain order), then the block's largest overlap
         if ip[5] != 0:
             nw = wnum[0]
-            _wall_slots(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
+            _wall_slots_(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
                         frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw,
                         ktrw, alphw, muw, dt, tangent)
         mb = 0.0
@@ -1351,9 +1356,11 @@ def _max_of(a):
 
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
-BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies")
+BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies", "_cross_eval",
+              "_wall_slots")
 POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "pair_forces": "float64",
-                   "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none"}
+                   "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none", "_cross_eval": "none",
+                   "_wall_slots": "none"}
 
 
 def pointer_kernels() -> tuple:
@@ -1372,7 +1379,7 @@ def _without_nrt() -> dict:
 
 @njit(**_without_nrt(), **JIT)
 def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _max_of_,
-            _kick_bodies_,
+            _kick_bodies_, _cross_eval_, _wall_slots_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
@@ -1382,8 +1389,8 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip, info):
     """Advance up to nsteps velocity-Verlet steps.  Returns (steps done, status).
 
-    integrate_ ... _kick_bodies_: the kernels of those names (BY_POINTER), passed as function
-    pointers by precompile.bound_advance, so that this function's compile does not optimise and
+    integrate_ ... _wall_slots_: the kernels of those names (BY_POINTER), passed as function
+    pointers by precompile.bound_advance (the last two only go on to pair_forces_), so that this function's compile does not optimise and
     generate their code once more, as linking them in would (bench/startup.py, 2026-12-17: the
     cold start 24.0 -> 21.0 s).
 
@@ -1470,9 +1477,9 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         # (the pair pass does the cross pairs and the wall contacts too, each block those of its
         # grains, and returns the largest overlap: three parallel regions and their barriers
         # less per step)
-        m = pair_forces_(pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, xk, xr, xc,
-                         colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf, tangent, g,
-                         (ip[6] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
+        m = pair_forces_(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj,
+                         hist, trs, xk, xr, xc, colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf,
+                         tangent, g, (ip[6] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
         if nb > 0:
             body_forces_(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
                         bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, tangent, bovl)

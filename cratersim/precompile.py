@@ -5,8 +5,8 @@ compiles them and advance (or loads them from the cache) and calls advance with 
 Linked in instead, numba optimises and generates every kernel's code again inside advance.
 
 With an empty kernel cache, a helper process compiles advance (it needs only the kernels'
-types) and the list rebuild while this process compiles the pair pass (with the cross pairs
-and the walls), the body, energy and integrator kernels.  Numba compiles on one core; this cuts the wait of the first run
+types), the wall contacts and the list rebuild while this process compiles the pair pass (and
+its cross pairs), the body, energy and integrator kernels.  Numba compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
 warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
 the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
@@ -26,28 +26,49 @@ import sys
 
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
-            "ghosts": "boolean", "direct": "boolean", "one": "int64"}
+            "ghosts": "boolean", "direct": "boolean", "one": "int64", "s0": "int32", "s1": "int32", "lo": "int64",
+            "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64"}
+# a row block's batch buffers (pair_forces passes its block's G = batg[blk], ...)
+_BLOCK = {"G": "batg", "O": "bato", "E": "bent"}
 # compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  advance
-# takes the big kernels as function pointers, so it compiles without them, first; the split
-# keeps the kernels that share parts in one process (pair_forces links the batch kernels, and
-# body_forces and elastic_energy parts of the contact model) and the two about even
-# (2026-12-18, night, a loaded host, each kernel timed in the two processes with the integrator
-# in the helper: advance 4.7 s, _max_of and _kick_bodies 1.1, integrate 4.2, rebuild 17.6;
-# here, after 1.9 s of imports and set-up, pair 15.3 (with the cross pairs and walls in it),
-# bodies 2.4, energy 1.8: the helper ended 6.6 s after this process, so the integrator moved)
-HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "rebuild")
-MAIN_KERNELS = ("pair_forces", "body_forces", "elastic_energy", "integrate")
+# takes the big kernels as function pointers, so it compiles without them, first, and so does
+# the pair pass (its cross-pair and wall kernels, _cross_eval and _wall_slots, are pointers too:
+# linked in, they cost pair_forces 14.5 s instead of 7.7); the split keeps the kernels that
+# share parts in one process (_cross_eval and pair_forces the batch kernels, body_forces and
+# elastic_energy parts of the contact model) and the two about even (2026-12-18, morning, each
+# kernel timed in the two processes: helper advance 3.7 s, _max_of and _kick_bodies 0.7,
+# _wall_slots 2.2, rebuild 12.0, ending 20.4 s after this process started; here, after 1.3 s
+# of imports and set-up, _cross_eval 3.1, pair_forces 7.7, bodies 2.1, energy 1.7, integrate
+# 2.8, ending at 18.7 s)
+HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "_wall_slots", "rebuild")
+MAIN_KERNELS = ("_cross_eval", "pair_forces", "body_forces", "elastic_energy", "integrate")
 
 
 def _signature(fn, arrays: dict):
+    """fn's argument types for advance's arrays (by parameter name): scalars from _SCALARS, a
+    block's batch buffers (G, O, E: one block's of batg, bato, bent), a kernel of BY_POINTER
+    (a parameter named after it with a trailing _) as its function pointer type."""
     import numba
+    from . import kernels as K
     out = []
     for name in inspect.signature(fn.py_func).parameters:
         if name in arrays:
             out.append(numba.typeof(arrays[name]))
+        elif name in _BLOCK:
+            out.append(numba.typeof(arrays[_BLOCK[name]][0]))
+        elif name.endswith("_") and name[:-1] in K.BY_POINTER:
+            out.append(_pointer_type(name[:-1], arrays))
         else:
             out.append(getattr(numba.types, _SCALARS[name]))
     return tuple(out)
+
+
+def _pointer_type(name: str, arrays: dict):
+    """kernels.<name>'s first-class function type (its return type from POINTER_RETURNS: no
+    compile needed)."""
+    from numba import types
+    from . import kernels as K
+    return types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
 
 
 def _compile(names, arrays):
@@ -79,8 +100,7 @@ def _advance_signature(arrays: dict) -> tuple:
     import numba
     from numba import types
     from . import kernels as K
-    ftys = tuple(types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
-                 for name in K.BY_POINTER)
+    ftys = tuple(_pointer_type(name, arrays) for name in K.BY_POINTER)
     return (types.int64, types.int64, *ftys, *(numba.typeof(arrays[name]) for name in _array_names()))
 
 
@@ -118,19 +138,46 @@ def _entry(args):
     from . import kernels as K
     arrays = _arrays(args)
     sig = _advance_signature(arrays)
-    ptrs = []
-    for name, fty in zip(K.BY_POINTER, sig[2:]):
-        fn = getattr(K, name)
-        ksig = _signature(fn, arrays)
-        fn.compile(ksig)
-        got = fn.overloads[ksig].signature.return_type
-        if got != fty.signature.return_type:  # a kernel changed: its pointer type would not match
-            raise RuntimeError(f"kernels.{name} returns {got}; kernels.POINTER_RETURNS says "
-                               f"{K.POINTER_RETURNS[name]}")
-        assert isinstance(fty, types.FunctionType)
-        ptrs.append(_Pointer(fn, fty).arg())
+    ptrs = tuple(_pointer(name, fty, arrays) for name, fty in zip(K.BY_POINTER, sig[2:]))
     K.advance.compile(sig)
-    return K.advance.overloads[sig].entry_point, tuple(ptrs)
+    return K.advance.overloads[sig].entry_point, ptrs
+
+
+def _pointer(name: str, fty, arrays: dict):
+    """kernels.<name> compiled (or loaded) for the arrays, as the argument for its pointer type fty."""
+    from numba import types
+    from . import kernels as K
+    fn = getattr(K, name)
+    ksig = _signature(fn, arrays)
+    fn.compile(ksig)
+    got = fn.overloads[ksig].signature.return_type
+    if got != fty.signature.return_type:  # a kernel changed: its pointer type would not match
+        raise RuntimeError(f"kernels.{name} returns {got}; kernels.POINTER_RETURNS says {K.POINTER_RETURNS[name]}")
+    assert isinstance(fty, types.FunctionType)
+    return _Pointer(fn, fty).arg()
+
+
+def bound_kernel(name: str, args):
+    """kernels.<name> (pair_forces, say) compiled for advance's arrays args (kernel_args' order),
+    its kernel parameters (those named after a kernel of BY_POINTER, first in its list) bound
+    to their pointers: a function of its other arguments (for benchmarks and tests)."""
+    from numba import types
+    from numba.core import config
+    from . import kernels as K
+    fn = getattr(K, name)
+    params = list(inspect.signature(fn.py_func).parameters)
+    kern = [p for p in params if p.endswith("_") and p[:-1] in K.BY_POINTER]
+    assert params[:len(kern)] == kern, f"kernels.{name}: its kernel parameters come first"
+    if config.DISABLE_JIT:
+        ptrs = tuple(getattr(K, p[:-1]) for p in kern)
+        return lambda *rest: fn(*ptrs, *rest)
+    arrays = _arrays(args)
+    sig = _signature(fn, arrays)
+    fn.compile(sig)
+    ptrs = tuple(_pointer(p[:-1], fty, arrays) for p, fty in zip(kern, sig))
+    assert all(isinstance(f, types.FunctionType) for f in sig[:len(kern)])
+    entry = fn.overloads[sig].entry_point
+    return lambda *rest: entry(*ptrs, *rest)
 
 
 def bound_advance(args):
