@@ -3,7 +3,7 @@ one and the other, alternating (and which goes first alternating), and the media
 paired ratios.  For differences of a few per cent on a shared, noisy host: ab_trees.py runs
 each tree in processes of its own, minutes apart, and on a loaded host its rounds scattered by
 +-15 %; here each pair of chunks runs within a second.  Each tree is imported under a name of
-its own (cratersim_a, cratersim_b: its kernels keep their own cache entries, by file).
+its own (cratersim_<hash of its path>: its kernels keep their own cache entries, by file).
 
     git worktree add /tmp/base <rev>                    # the baseline
     python bench/ab_inproc.py /tmp/base .               # 2 threads, the 25k bed
@@ -17,6 +17,7 @@ A/A runs on this host (2026-12-18), so a ratio within that of 1 is no difference
 from __future__ import annotations
 
 import argparse
+import hashlib
 import importlib.util
 import statistics
 import sys
@@ -41,6 +42,13 @@ def load_tree(tree: Path, name: str):
     return mod
 
 
+def package_name(tree: Path, key: str, base: Path, new: Path) -> str:
+    """cratersim_<hash of the tree's path>, with the key appended for an A/A run (one tree twice)."""
+    tag = hashlib.sha1(str(Path(tree).resolve()).encode()).hexdigest()[:8]
+    same = Path(base).resolve() == Path(new).resolve()
+    return f"cratersim_{tag}" + (f"_{key}" if same else "")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("base", type=Path, help="the baseline tree")
@@ -58,10 +66,14 @@ def main(argv=None) -> int:
     numba.set_num_threads(args.threads)
     bed = read_lammps_data(args.bed)
     tile = int(args.tile) if args.tile >= 1 else args.tile
-    sims = {}
+    # each tree under a name of its own that stays the same from run to run (numba's cache
+    # entries, by file, name the module their types came from: a tree imported as the other's
+    # name next time failed to load its cached kernels), both imported before any kernel is
+    # compiled or loaded
+    names = {key: package_name(tree, key, args.base, args.new) for key, tree in (("base", args.base), ("new", args.new))}
     for key, tree in (("base", args.base), ("new", args.new)):
-        load_tree(tree, f"cratersim_{key}")
-        sims[key] = build(bed, tile, package=f"cratersim_{key}")
+        load_tree(tree, names[key])
+    sims = {key: build(bed, tile, package=names[key]) for key in ("base", "new")}
     for sim in sims.values():
         if args.threads == 1:
             sim.ip[6] |= 2  # the one-thread pair pass, as Simulation.advance sets it
