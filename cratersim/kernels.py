@@ -421,7 +421,7 @@ def _near_wall(x, y, z, reach, mask, Lx, Ly, Lz):
 
 
 @njit(**JIT)
-def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
+def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_, pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
             nstart, nj, hist, trs, trk, xk, xr,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -433,6 +433,9 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     (the state is sorted and listed, but the cross slots need more room: rebuild again).
     own[i] = 0 marks a ghost (a copy of another MPI rank's grain): ghosts are never body
     candidates, so that each grain-body contact is counted on the rank that owns the grain.
+    scan_pairs_ ... _transfer_history_: those parallel kernels as function pointers (as advance
+    takes its kernels: precompile.bound_kernel from Python), so that this function's compile
+    does not optimise and generate their code once more: 12.0 -> 6.0 s (4.2 s for them).
     """
     n = pos.shape[0]
     tangent = ip[3] != 0
@@ -442,7 +445,7 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     # the search, into trk (pair-sized scratch of the list build): the rows are copied into nj
     # once the old list's histories are taken
     over = np.zeros(search_chunks(n), np.int64)
-    scan_pairs(not fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, trk, over)
+    scan_pairs_(not fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, trk, over)
     total = 0
     for a in range(n):
         total += counts[a]
@@ -518,21 +521,21 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
                 bold_hist[k, 1] = bhist[k, 1]
                 bold_hist[k, 2] = bhist[k, 2]
     # permute the particle state into cell order
-    _permute_vec(pos, order, tmp)
-    _permute_vec(vel, order, tmp)
-    _permute_vec(frc, order, tmp)
-    _permute_vec(xref, order, tmp)
-    _permute_vec(acc, order, tmp)
-    _permute_vec(dv, order, tmp)
+    _permute_vec_(pos, order, tmp)
+    _permute_vec_(vel, order, tmp)
+    _permute_vec_(frc, order, tmp)
+    _permute_vec_(xref, order, tmp)
+    _permute_vec_(acc, order, tmp)
+    _permute_vec_(dv, order, tmp)
     if tangent:
-        _permute_vec(dw, order, tmp)
-        _permute_vec(omg, order, tmp)
-        _permute_vec(trq, order, tmp)
-    _permute_sca(rad, order, tmp)
-    _permute_sca(mass, order, tmp)
-    _permute_sca(invm, order, tmp)
-    _permute_sca(invI, order, tmp)
-    _permute_int(mat, order, itmp)
+        _permute_vec_(dw, order, tmp)
+        _permute_vec_(omg, order, tmp)
+        _permute_vec_(trq, order, tmp)
+    _permute_sca_(rad, order, tmp)
+    _permute_sca_(mass, order, tmp)
+    _permute_sca_(invm, order, tmp)
+    _permute_sca_(invI, order, tmp)
+    _permute_int_(mat, order, itmp)
     # fp_[11] = 1 + the material of every grain, 0 where there are several (the pair pass then
     # gathers each pair's constants)
     one = mat[0] if n > 0 else 0
@@ -542,8 +545,8 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
     fp_[11] = one + 1
     # pid (int64) goes through the float64 kernel as raw bits (a copy, no arithmetic): one
     # compile less (0.6 s) than an int64 _permute_int; own is int32, as mat
-    _permute_sca(pid.view(np.float64), order, tmp)
-    _permute_int(own, order, itmp)
+    _permute_sca_(pid.view(np.float64), order, tmp)
+    _permute_int_(own, order, itmp)
     # cellid follows the particles; cell_start is already in sorted terms
     for a in range(n):
         itmp[a] = cellid[order[a]]
@@ -557,11 +560,11 @@ def rebuild(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref,
         spill = spill or over[c] != 0
     if spill:
         # a chunk's rows overflowed its share of the scratch: search again, into the list
-        scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj, over)
+        scan_pairs_(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj, over)
     else:
-        _copy_rows(trk, nj, nstart, n)
+        _copy_rows_(trk, nj, nstart, n)
     if tangent:
-        _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n)
+        _transfer_history_(nstart, nj, hist, old_start, old_j, old_hist, order, n)
     ncross = _cross_slots(nstart, nj, n, trs, xk, xr)
     # body candidates in the new indexing, with their history
     if nb > 0:
@@ -1357,10 +1360,12 @@ def _max_of(a):
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
 BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies", "_cross_eval",
-              "_wall_slots")
+              "_wall_slots", "scan_pairs", "_copy_rows", "_permute_vec", "_permute_sca", "_permute_int",
+              "_transfer_history")
 POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "pair_forces": "float64",
                    "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none", "_cross_eval": "none",
-                   "_wall_slots": "none"}
+                   "_wall_slots": "none", "scan_pairs": "none", "_copy_rows": "none", "_permute_vec": "none",
+                   "_permute_sca": "none", "_permute_int": "none", "_transfer_history": "none"}
 
 
 def pointer_kernels() -> tuple:
@@ -1379,7 +1384,8 @@ def _without_nrt() -> dict:
 
 @njit(**_without_nrt(), **JIT)
 def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _max_of_,
-            _kick_bodies_, _cross_eval_, _wall_slots_,
+            _kick_bodies_, _cross_eval_, _wall_slots_, scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_,
+            _permute_int_, _transfer_history_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
@@ -1389,8 +1395,9 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             est, ktr, alph, mu, estw, ktrw, alphw, muw, fp_, ip, info):
     """Advance up to nsteps velocity-Verlet steps.  Returns (steps done, status).
 
-    integrate_ ... _wall_slots_: the kernels of those names (BY_POINTER), passed as function
-    pointers by precompile.bound_advance (the last two only go on to pair_forces_), so that this function's compile does not optimise and
+    integrate_ ... _transfer_history_: the kernels of those names (BY_POINTER), passed as function
+    pointers by precompile.bound_advance (_cross_eval_ and _wall_slots_ only go on to
+    pair_forces_, scan_pairs_ ... _transfer_history_ to rebuild_), so that this function's compile does not optimise and
     generate their code once more, as linking them in would (bench/startup.py, 2026-12-17: the
     cold start 24.0 -> 21.0 s).
 
@@ -1451,7 +1458,8 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             if dd > half_skin2:
                 need = True
         if need:
-            st = rebuild_(pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
+            st = rebuild_(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_,
+                          pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
                          nstart, nj, hist, trs, trk, xk, xr,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,

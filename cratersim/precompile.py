@@ -5,8 +5,8 @@ compiles them and advance (or loads them from the cache) and calls advance with 
 Linked in instead, numba optimises and generates every kernel's code again inside advance.
 
 With an empty kernel cache, a helper process compiles advance (it needs only the kernels'
-types), the wall contacts and the list rebuild while this process compiles the pair pass (and
-its cross pairs), the body, energy and integrator kernels.  Numba compiles on one core; this cuts the wait of the first run
+types), the wall contacts and the list rebuild (and its parallel kernels) while this process
+compiles the pair pass (and its cross pairs), the body, energy and integrator kernels.  Numba compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
 warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
 the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
@@ -27,21 +27,30 @@ import sys
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
             "ghosts": "boolean", "direct": "boolean", "one": "int64", "s0": "int32", "s1": "int32", "lo": "int64",
-            "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64"}
+            "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64", "fill": "boolean", "n": "int64"}
 # a row block's batch buffers (pair_forces passes its block's G = batg[blk], ...)
 _BLOCK = {"G": "batg", "O": "bato", "E": "bent"}
+# parameters of the list build's kernels typed as one of advance's arrays: (kernel, parameter)
+# -> that array, or the list build's own arrays (numba type names)
+_AS = {("scan_pairs", "out"): "nj", ("_copy_rows", "scr"): "trk", ("_permute_vec", "a"): "pos",
+       ("_permute_sca", "a"): "rad", ("_permute_int", "a"): "mat"}
+_LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1), "old_hist": ("float64", 2)}
 # compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  advance
-# takes the big kernels as function pointers, so it compiles without them, first, and so does
-# the pair pass (its cross-pair and wall kernels, _cross_eval and _wall_slots, are pointers too:
-# linked in, they cost pair_forces 14.5 s instead of 7.7); the split keeps the kernels that
-# share parts in one process (_cross_eval and pair_forces the batch kernels, body_forces and
-# elastic_energy parts of the contact model) and the two about even (2026-12-18, morning, each
-# kernel timed in the two processes: helper advance 3.7 s, _max_of and _kick_bodies 0.7,
-# _wall_slots 2.2, rebuild 12.0, ending 20.4 s after this process started; here, after 1.3 s
-# of imports and set-up, _cross_eval 3.1, pair_forces 7.7, bodies 2.1, energy 1.7, integrate
-# 2.8, ending at 18.7 s)
-HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "_wall_slots", "rebuild")
-MAIN_KERNELS = ("_cross_eval", "pair_forces", "body_forces", "elastic_energy", "integrate")
+# takes the big kernels as function pointers, so it compiles without them, first, and so do the
+# pair pass (its cross-pair and wall kernels, _cross_eval and _wall_slots, are pointers too:
+# linked in, they cost pair_forces 14.5 s instead of 7.7) and the list build (its parallel
+# kernels, scan_pairs ... _transfer_history: rebuild 12.0 s with them linked in, 6.0 s and
+# 4.2 s for them apart); the split keeps the kernels that share parts in one process
+# (_cross_eval and pair_forces the batch kernels, body_forces and elastic_energy parts of the
+# contact model) and the two about even (2026-12-18, morning, each kernel timed in the two
+# processes: helper advance 3.6 s, _max_of and _kick_bodies 0.5, _wall_slots 1.9, the list
+# build's kernels 3.6, rebuild 6.4, ending about 17.9 s after this process started; here, after
+# 1.4 s of imports and set-up, _cross_eval 3.1, pair_forces 6.9, bodies 1.9, energy 1.5,
+# integrate 2.6, _copy_rows 0.4, ending at 17.5 s; the first step at 18.1-18.3 s, against
+# 19.0-20.9 s before the last two changes, in runs on the same host that hour)
+HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
+                  "_permute_int", "_transfer_history", "rebuild")
+MAIN_KERNELS = ("_cross_eval", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows")
 
 
 def _signature(fn, arrays: dict):
@@ -52,7 +61,11 @@ def _signature(fn, arrays: dict):
     from . import kernels as K
     out = []
     for name in inspect.signature(fn.py_func).parameters:
-        if name in arrays:
+        if (fn.__name__, name) in _AS:
+            out.append(numba.typeof(arrays[_AS[fn.__name__, name]]))
+        elif name in _LOCAL:
+            out.append(numba.types.Array(getattr(numba.types, _LOCAL[name][0]), _LOCAL[name][1], "C"))
+        elif name in arrays:
             out.append(numba.typeof(arrays[name]))
         elif name in _BLOCK:
             out.append(numba.typeof(arrays[_BLOCK[name]][0]))
@@ -115,7 +128,10 @@ def _key(args) -> tuple:
 class _Pointer:
     """A compiled kernel's address, for a first-class function argument (numba's wrapper address
     protocol: unboxing a dispatcher instead looks its compiled version up on every call, 40 us
-    each, against 4 us here: the MPI engine calls advance once a step)."""
+    each, against 4-7 us here: the MPI engine calls advance once a step).  A call of advance
+    with its 14 pointers and ~80 arrays, no step: 106 us (47 us with 6 pointers, before the pair
+    pass's and the list build's kernels went by pointer; 2026-12-18, /tmp/exp/callcost.py):
+    under MPI, 0.5 % of a 12 ms step (50,000 grains a rank)."""
 
     def __init__(self, fn, fty):
         self.fn = fn  # keeps the compiled code alive

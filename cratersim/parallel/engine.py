@@ -35,7 +35,7 @@ from numba import njit
 
 from .. import kernels as K
 from ..errors import StabilityError
-from ..precompile import bound_advance
+from ..precompile import bound_advance, bound_kernel
 from ..solver import grow_for, kernel_args
 from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
 from .decomp import Decomposition
@@ -140,17 +140,20 @@ def fill_histories(st: State, table, btable):
             st.bhist[:ncand][ok] = val[idx[ok]]
 
 
-def relist(st: State, fp, ip, table, btable):
-    """Sort, build the pair and body lists from scratch, then restore all history by ids."""
+def relist(st: State, fp, ip, table, btable, sim):
+    """Sort, build the pair and body lists from scratch, then restore all history by ids (sim:
+    the Simulation, for its tables)."""
     st.nstart[:] = 0
     st.bstart[:] = 0
     while True:
-        s = K.rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
-                      st.pid, st.own, st.xref, st.wnum, st.wslot, st.wgrain, st.whist, st.acc, st.dv, st.dw,
-                      st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr,
-                      st.cellid, st.cell_start, st.order, st.counts, st.tmp, st.itmp,
-                      st.bpos, st.brad, st.bstart, st.bcand, st.bhist, st.bold_start, st.bold_cand,
-                      st.bold_hist, st.mark, fp, ip)
+        # (bound again after each growth: the lists are new arrays)
+        rebuild = bound_kernel("rebuild", kernel_args(st, sim.tables, fp, ip, sim.info))
+        s = rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
+                    st.pid, st.own, st.xref, st.wnum, st.wslot, st.wgrain, st.whist, st.acc, st.dv, st.dw,
+                    st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr,
+                    st.cellid, st.cell_start, st.order, st.counts, st.tmp, st.itmp,
+                    st.bpos, st.brad, st.bstart, st.bcand, st.bhist, st.bold_start, st.bold_cand,
+                    st.bold_hist, st.mark, fp, ip)
         if s == K.OK:
             break
         grow_for(st, s, ip[9])
@@ -255,7 +258,7 @@ class Engine:
         st.own[:nown] = 1
         for k, v in bodies.items():
             getattr(st, k)[...] = v
-        relist(st, self.fp, self.ip, table, btable)
+        relist(st, self.fp, self.ip, table, btable, self.sim)
         self.st = st
         self.nown = nown
         sorter = np.argsort(st.pid, kind="stable")
@@ -431,4 +434,4 @@ class Engine:
         g.bacc[...] = sum(m["bacc"] for m in allm)
         T = _concat([m["T"] for m in allm])
         B = _concat([m["B"] for m in allm])
-        relist(g, self.sim.fp, self.sim.ip, T, B)
+        relist(g, self.sim.fp, self.sim.ip, T, B, self.sim)
