@@ -40,7 +40,9 @@ import os
 
 import numba
 import numpy as np
+from llvmlite import ir
 from numba import njit, prange
+from numba.core.extending import intrinsic
 
 JIT = dict(cache=True, fastmath=False, error_model="numpy")
 # the contact kernels may fuse multiply-adds and multiply by reciprocals (about 5 % of a step).
@@ -56,6 +58,18 @@ JITF = dict(JIT, fastmath={"contract", "arcp"})
 # unless the user chose a layer.
 if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+
+
+
+@intrinsic
+def _cycles(typingctx):
+    """The CPU's cycle counter (llvm.readcyclecounter: rdtsc on x86, 0 where a target has
+    none), for the pair pass's per-block timing (bench/phases.py --blocks)."""
+    def codegen(context, builder, sig, args):
+        fn = builder.module.declare_intrinsic("llvm.readcyclecounter", fnty=ir.FunctionType(ir.IntType(64), []))
+        return builder.call(fn, [])
+    return numba.types.int64(), codegen
+
 
 # status codes returned by advance
 OK = 0
@@ -990,7 +1004,8 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     relative overlap (-1: the pair does not touch), the new history (3).
     After its rows, each block does the wall contacts of its grains (_wall_slots on
     the slots of grains lo..hi-1: wgrain is in grain order) and takes the largest relative
-    overlap of its grains (bsum[blk, 9]); the return value is the largest over the blocks, the
+    overlap of its grains (bsum[blk, 9]; columns 10 and 11: the cycle counter at its start and
+    end, for bench/phases.py); the return value is the largest over the blocks, the
     stability guard's input.  (A max reduction over the rows in the parallel loop would not
     do: Numba 0.68's parfor pass fails on it in this loop nest.)  Fusing the walls and the
     maximum here took two parallel regions, and their barriers, off every step.
@@ -1008,6 +1023,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
         O = bato[blk]
         E = bent[blk]
         R = bsum[blk]
+        R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
         _one_material(G, one, est, ktr, alph, mu)
         if not direct:
             # the cross pairs into this block's columns (rows of earlier blocks) into their slots
@@ -1090,6 +1106,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
         for i in range(lo, hi):
             mb = max(mb, ovl[np.uint64(i)])
         R[9] = mb
+        R[11] = float(_cycles())
     m = 0.0
     for blk in range(nb):
         m = max(m, bsum[blk, 9])

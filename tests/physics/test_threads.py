@@ -106,3 +106,25 @@ def test_one_material_path_equals_the_general_one():
         out.append(sim)
     for name in ("pos", "vel", "omg"):
         assert np.array_equal(out[0].by_id(name), out[1].by_id(name)), name
+
+
+@pytest.mark.skipif(__import__("platform").machine() not in ("x86_64", "AMD64")
+                    or numba.config.NUMBA_NUM_THREADS < 2,
+                    reason="the cycle counter is rdtsc on x86-64 (other targets may read 0); 2 threads")
+def test_pair_pass_stamps_each_block_with_the_cycle_counter():
+    """bench/phases.py --blocks times the row blocks of the threaded pair pass from the cycle
+    counter each block reads at its start and end (bsum columns 10 and 11)."""
+    sim, _ = _run(2, nsteps=4)
+    sim.state.bsum[:, 10:12] = 0.0
+    sim.advance(1)
+    start, end = sim.state.bsum[:, 10], sim.state.bsum[:, 11]
+    assert start.shape[0] >= 2
+    assert np.all(start > 0) and np.all(end > start)
+    # one thread: one block, stamped alike
+    numba.set_num_threads(1)
+    try:
+        sim.state.bsum[:, 10:12] = 0.0
+        sim.advance(1)
+    finally:
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert sim.state.bsum[0, 11] > sim.state.bsum[0, 10] > 0 and sim.state.bsum[1, 10] == 0.0
