@@ -94,7 +94,7 @@ def _block_profile():
     ip[6] = 0  # the threaded form, on any number of threads
     g = fp[1]
     one = int(fp[11]) - 1
-    nb = K.nblocks(s.n)
+    nb = s.bsum.shape[0]  # the state's row blocks (kernels.nblocks)
     print(f"pair pass by row block ({nb} blocks, cycle counter {hz / 1e9:.2f} GHz), medians of 200 calls:")
     for thr in (1, 2):
         numba.set_num_threads(thr)

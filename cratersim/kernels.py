@@ -10,8 +10,8 @@ Conventions
 * Particles are kept sorted by cell at every list rebuild (spatial sorting); `pid` follows.
 * Half Verlet list in CSR form: row i holds j > i with |x_j - x_i| < r_i + r_j + skin.
   With one thread the rows run in order and j's reaction goes straight into j's column sum.
-  With more, the rows are cut into nblocks(n) blocks of consecutive rows (a function of n alone,
-  never of the thread count) run in parallel, each in order; a pair whose j lies in a later
+  With more, the rows are cut into nblocks(n, threads) blocks of consecutive rows (fixed when
+  the state is made; results do not depend on it) run in parallel, each in order; a pair whose j lies in a later
   block ("cross" pair) is evaluated by both blocks, from the same inputs with the same code:
   by j's block first, into its slot of xc (the slots of column j are trs[j]..trs[j+1], in
   row order; xk/xr give each slot's pair and row), for j's column sum and the new history, and
@@ -379,24 +379,26 @@ def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
 
 
 @njit(**JIT)
-def nblocks(n):
-    """Row blocks of the threaded pair pass: a function of n alone, so that every sum has the
-    same order on any number of threads.  More blocks let more threads work but make more
-    pairs cross a block boundary, and cross pairs cost a pass of their own and a store and a
-    load more (z-fastest cells, measured: 25k grains in 2 blocks 3 % cross pairs, in 8 blocks
-    20 %; 100k in 4 blocks 3 %, in 8 blocks 8.5 %): one block per 25,000 grains, 2 to 16 (up to
-    16 threads share the pass from 400,000 grains).  At 100k on 2 threads, 4 blocks ran 1.09x
-    (2 blocks 1.05x) the speed of 8, medians of 6 rounds in one process (2026-12-17); a run
-    with many cores and few grains is better served by MPI ranks."""
-    return min(16, max(2, n // 25_000))
+def nblocks(n, threads):
+    """Row blocks of the threaded pair pass for n grains and a pool of `threads` threads (the
+    State fixes it when it is made: one set of batch buffers per block; the pass and the list
+    build take the count from them).  Results do not depend on it: every sum adds the same
+    terms in the same order with any number of blocks (pair_forces).  More blocks let more
+    threads work but make more pairs cross a block boundary, and a cross pair is evaluated
+    twice and stored (z-fastest cells, measured: 25k grains in 2 blocks 3 % cross pairs, in 8
+    blocks 20 %; 100k in 4 blocks 3 %, in 8 blocks 8.5 %): one block per 25,000 grains, 2 to
+    16, and at most two per thread.  At 100k on 2 threads, 4 blocks ran 1.09x (2 blocks 1.05x)
+    the speed of 8, medians of 6 rounds in one process (2026-12-17); at 400k, 4 blocks
+    against 16 (one per 25,000 grains, before the cap) 1.11x and 1.06x (bench/ab_inproc.py
+    --tile 4, both orders, 2026-12-18), with 0.45 cross slots a grain against 0.12."""
+    return min(16, max(2, n // 25_000), max(2, 2 * threads))
 
 
 @njit(**JIT)
-def _cross_slots(nstart, nj, n, trs, xk, xr):
-    """The cross pairs' slots: those of column j are trs[j]..trs[j + 1], ordered by row;
-    xk/xr[slot] = the pair and its row.  Returns the number of cross pairs (the slots are
-    assigned only when they fit in xk)."""
-    nb = nblocks(n)
+def _cross_slots(nstart, nj, n, nb, trs, xk, xr):
+    """The cross pairs' slots of nb row blocks: those of column j are trs[j]..trs[j + 1],
+    ordered by row; xk/xr[slot] = the pair and its row.  Returns the number of cross pairs
+    (the slots are assigned only when they fit in xk)."""
     for i in range(n + 1):
         trs[i] = 0
     # each block's pairs in one flat loop (a loop per row costs a mispredicted exit per row;
@@ -436,7 +438,7 @@ def _near_wall(x, y, z, reach, mask, Lx, Ly, Lz):
 
 @njit(**JIT)
 def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_, pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
-            nstart, nj, hist, trs, trk, xk, xr,
+            nstart, nj, hist, trs, trk, xk, xr, bsum,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
             fp_, ip):
@@ -579,7 +581,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
         _copy_rows_(trk, nj, nstart, n)
     if tangent:
         _transfer_history_(nstart, nj, hist, old_start, old_j, old_hist, order, n)
-    ncross = _cross_slots(nstart, nj, n, trs, xk, xr)
+    ncross = _cross_slots(nstart, nj, n, bsum.shape[0], trs, xk, xr)  # (bsum: a row per row block)
     # body candidates in the new indexing, with their history
     if nb > 0:
         skin = fp_[2]
@@ -988,7 +990,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
 
     direct (one thread): the rows run in order and j's reaction goes into its column sum
     colf/colt[j], complete when row j is reached (every row < j is done).
-    Otherwise the rows are cut into nblocks(n) blocks run in parallel, each in order.  A block
+    Otherwise the rows are cut into the state's row blocks (nblocks), run in parallel, each in order.  A block
     first evaluates the cross pairs into its columns (rows i of earlier blocks: _cross_eval,
     into their slots xc, the new history too) and starts each column sum from them, in row
     order; then it runs its rows as the direct mode does, its own cross pairs (j in a later
@@ -999,7 +1001,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     their own before the pass until 2026-12-18: one barrier more per step.)
     Within a block the touching pairs are evaluated in batches (_lanes, _batch, _flush): the
     walk lists them in row order and a flush sums them in that order.  Each block has its batch
-    buffers (batg, bato, bent, bsum: as many as nblocks(n)).
+    buffers (batg, bato, bent, bsum: as many as the state has blocks, nblocks).
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, the
     relative overlap (-1: the pair does not touch), the new history (3).
     After its rows, each block does the wall contacts of its grains (_wall_slots on
@@ -1015,7 +1017,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     cold start's processes), the same results to the bit, the same speed (called once a block).
     """
     n = pos.shape[0]
-    nb = 1 if direct else nblocks(n)
+    nb = 1 if direct else bsum.shape[0]  # the state's row blocks (nblocks)
     for blk in prange(nb):
         lo = blk * n // nb
         hi = (blk + 1) * n // nb
@@ -1477,7 +1479,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         if need:
             st = rebuild_(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_,
                           pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
-                         nstart, nj, hist, trs, trk, xk, xr,
+                         nstart, nj, hist, trs, trk, xk, xr, bsum,
                          cellid, cell_start, order, counts, tmp, itmp,
                          bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
                          fp_, ip)

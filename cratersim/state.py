@@ -11,10 +11,12 @@ BODY_ARRAYS = ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass", "binvm",
 
 
 def batch_buffers(n: int) -> dict:
-    """Shapes and types of the pair pass's batch buffers for n grains (one set per row block):
-    gathered fields, results, entries, the open row's sums."""
+    """Shapes and types of the pair pass's batch buffers for n grains (one set per row block,
+    kernels.nblocks for this process's thread pool): gathered fields, results, entries, the
+    open row's sums."""
+    import numba
     from .kernels import BATCH, BST, NGF, NOF, nblocks
-    nbk = int(nblocks(n))
+    nbk = int(nblocks(n, numba.config.NUMBA_NUM_THREADS))
     return {"batg": ((nbk, NGF * BST), np.float64), "bato": ((nbk, NOF * BST), np.float64),
             "bent": ((nbk, 3, BATCH), np.int32), "bsum": ((nbk, 16), np.float64)}  # 9 sums + the block's max overlap: 2 cache lines
 

@@ -150,7 +150,7 @@ def relist(st: State, fp, ip, table, btable, sim):
         rebuild = bound_kernel("rebuild", kernel_args(st, sim.tables, fp, ip, sim.info))
         s = rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
                     st.pid, st.own, st.xref, st.wnum, st.wslot, st.wgrain, st.whist, st.acc, st.dv, st.dw,
-                    st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr,
+                    st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr, st.bsum,
                     st.cellid, st.cell_start, st.order, st.counts, st.tmp, st.itmp,
                     st.bpos, st.brad, st.bstart, st.bcand, st.bhist, st.bold_start, st.bold_cand,
                     st.bold_hist, st.mark, fp, ip)
