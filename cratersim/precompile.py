@@ -18,11 +18,13 @@ with CRATERSIM_PRECOMPILE=0; any failure of the helper just means a serial compi
 """
 from __future__ import annotations
 
+import contextlib
 import inspect
 import os
 import pickle
 import subprocess
 import sys
+import warnings
 
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
@@ -84,11 +86,26 @@ def _pointer_type(name: str, arrays: dict):
     return types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
 
 
+@contextlib.contextmanager
+def _quiet():
+    """Compile without numba's notice that first-class function types are experimental (every
+    kernel taking pointers would print it, on every MPI rank, with a cold cache); numba's other
+    warnings pass."""
+    with warnings.catch_warnings():
+        try:
+            from numba.core.errors import NumbaExperimentalFeatureWarning
+            warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)
+        except ImportError:  # numba moved it: the notice shows
+            pass
+        yield
+
+
 def _compile(names, arrays):
     from . import kernels as K
     for name in names:
         fn = getattr(K, name)
-        fn.compile(_advance_signature(arrays) if name == "advance" else _signature(fn, arrays))
+        with _quiet():
+            fn.compile(_advance_signature(arrays) if name == "advance" else _signature(fn, arrays))
 
 
 def _array_names() -> list:
@@ -155,7 +172,8 @@ def _entry(args):
     arrays = _arrays(args)
     sig = _advance_signature(arrays)
     ptrs = tuple(_pointer(name, fty, arrays) for name, fty in zip(K.BY_POINTER, sig[2:]))
-    K.advance.compile(sig)
+    with _quiet():
+        K.advance.compile(sig)
     return K.advance.overloads[sig].entry_point, ptrs
 
 
@@ -165,7 +183,8 @@ def _pointer(name: str, fty, arrays: dict):
     from . import kernels as K
     fn = getattr(K, name)
     ksig = _signature(fn, arrays)
-    fn.compile(ksig)
+    with _quiet():
+        fn.compile(ksig)
     got = fn.overloads[ksig].signature.return_type
     if got != fty.signature.return_type:  # a kernel changed: its pointer type would not match
         raise RuntimeError(f"kernels.{name} returns {got}; kernels.POINTER_RETURNS says {K.POINTER_RETURNS[name]}")
@@ -189,7 +208,8 @@ def bound_kernel(name: str, args):
         return lambda *rest: fn(*ptrs, *rest)
     arrays = _arrays(args)
     sig = _signature(fn, arrays)
-    fn.compile(sig)
+    with _quiet():
+        fn.compile(sig)
     ptrs = tuple(_pointer(p[:-1], fty, arrays) for p, fty in zip(kern, sig))
     assert all(isinstance(f, types.FunctionType) for f in sig[:len(kern)])
     entry = fn.overloads[sig].entry_point

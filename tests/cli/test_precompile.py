@@ -31,6 +31,8 @@ def _run(cache, **env):
     e = dict(os.environ, NUMBA_CACHE_DIR=str(cache), **env)
     r = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True, env=e, timeout=600)
     assert r.returncode == 0, r.stderr
+    # the kernels that take kernels as pointers compile without numba's "experimental" notice
+    assert "NumbaExperimentalFeatureWarning" not in r.stderr, r.stderr
     return r.stdout.split()
 
 
@@ -61,3 +63,29 @@ def test_one_blas_thread_unless_the_user_says_otherwise():
     out = subprocess.run([sys.executable, "-c", code], env=dict(env, OPENBLAS_NUM_THREADS="3"),
                          capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "3"
+
+
+def test_time_loop_compiles_without_numbas_experimental_notice(tmp_path):
+    """kernels.advance takes its kernels as first-class function pointers, which numba flags as
+    experimental on every compile (on every MPI rank with a cold cache): precompile silences
+    that notice."""
+    import pickle
+
+    import numpy as np
+    sys.path.insert(0, str(HERE.parent / "physics"))
+    from physics_scenes import make_deck, make_simulation, cloud
+    from cratersim import precompile
+    pos, rad, vel, omg = cloud(2, 1e-3, 0.1, 0.97, 0.2, 3, centre=(0.005, 0.005, 0.005))
+    deck = make_deck(radius=1e-3, count=len(rad), box=(0.01, 0.01, 0.02), restitution=0.5, friction=0.5,
+                     walls=True, g=9.8, radius_spread=0.1)
+    sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
+    arrays = precompile._arrays(sim._args(sim.state))
+    tiny = {k: np.zeros((1,) * v.ndim, v.dtype) for k, v in arrays.items()}
+    code = ("import pickle, sys; from cratersim import precompile as P; "
+            "P._compile(['advance'], pickle.loads(sys.stdin.buffer.read()))")
+    e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONWARNINGS="default")
+    r = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(tiny), capture_output=True, env=e,
+                       timeout=600)
+    err = r.stderr.decode()
+    assert r.returncode == 0, err
+    assert "NumbaExperimentalFeatureWarning" not in err, err
