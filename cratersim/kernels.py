@@ -11,9 +11,9 @@ Conventions
 * Half Verlet list in CSR form: row i holds j > i with |x_j - x_i| < r_i + r_j + skin.
   With one thread the rows run in order and j's reaction goes straight into j's column sum.
   With more, the rows are cut into nblocks(n, threads) blocks of consecutive rows (fixed when
-  the state is made; results do not depend on it) run in parallel, each in order; a pair whose j lies in a later
-  block ("cross" pair) is evaluated by both blocks, from the same inputs with the same code:
-  by j's block first, into its slot of xc (the slots of column j are trs[j]..trs[j+1], in
+  the state is made; results do not depend on it) run in parallel, each in order; a pair
+  whose j lies in a later block ("cross" pair) is evaluated by both blocks, from the same
+  inputs with the same code: by j's block first, into its slot of xc (the slots of column j are trs[j]..trs[j+1], in
   row order; xk/xr give each slot's pair and row), for j's column sum and the new history, and
   by i's block in its walk, for i's row sum; so every sum adds the same terms in the same
   order as with one thread (pair_forces).  Only the cross pairs (~3 % at 25k grains in 2
@@ -58,7 +58,6 @@ JITF = dict(JIT, fastmath={"contract", "arcp"})
 # unless the user chose a layer.
 if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
-
 
 
 @intrinsic
@@ -437,7 +436,8 @@ def _near_wall(x, y, z, reach, mask, Lx, Ly, Lz):
 
 
 @njit(**JIT)
-def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_, pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
+def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_,
+            pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, bsum,
             cellid, cell_start, order, counts, tmp, itmp,
             bpos, brad, bstart, bcand, bhist, bold_start, bold_cand, bold_hist, mark,
@@ -1416,8 +1416,8 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
 
     integrate_ ... _transfer_history_: the kernels of those names (BY_POINTER), passed as function
     pointers by precompile.bound_advance (_cross_eval_ and _wall_slots_ only go on to
-    pair_forces_, scan_pairs_ ... _transfer_history_ to rebuild_), so that this function's compile does not optimise and
-    generate their code once more, as linking them in would (bench/startup.py, 2026-12-17: the
+    pair_forces_, scan_pairs_ ... _transfer_history_ to rebuild_), so that this function's
+    compile does not optimise and generate their code once more, as linking them in would (bench/startup.py, 2026-12-17: the
     cold start 24.0 -> 21.0 s).
 
     resume=1: the previous call stopped after the drift of a step because a list was full;

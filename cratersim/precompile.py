@@ -6,7 +6,8 @@ Linked in instead, numba optimises and generates every kernel's code again insid
 
 With an empty kernel cache, a helper process compiles advance (it needs only the kernels'
 types), the wall contacts and the list rebuild (and its parallel kernels) while this process
-compiles the pair pass (and its cross pairs), the body, energy and integrator kernels.  Numba compiles on one core; this cuts the wait of the first run
+compiles the pair pass (and its cross pairs), the body, energy and integrator kernels.  Numba
+compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
 warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
 the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
@@ -29,7 +30,8 @@ import warnings
 # scalar arguments of the kernels compiled here, by parameter name
 _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
             "ghosts": "boolean", "direct": "boolean", "one": "int64", "s0": "int32", "s1": "int32", "lo": "int64",
-            "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64", "fill": "boolean", "n": "int64"}
+            "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64", "fill": "boolean",
+            "n": "int64"}
 # a row block's batch buffers (pair_forces passes its block's G = batg[blk], ...)
 _BLOCK = {"G": "batg", "O": "bato", "E": "bent"}
 # parameters of the list build's kernels typed as one of advance's arrays: (kernel, parameter)
@@ -195,7 +197,8 @@ def _pointer(name: str, fty, arrays: dict):
 def bound_kernel(name: str, args):
     """kernels.<name> (pair_forces, say) compiled for advance's arrays args (kernel_args' order),
     its kernel parameters (those named after a kernel of BY_POINTER, first in its list) bound
-    to their pointers: a function of its other arguments (for benchmarks and tests)."""
+    to their pointers: a function of its other arguments, the arrays passed at each call (the
+    MPI engine's list build, benchmarks)."""
     from numba import types
     from numba.core import config
     from . import kernels as K

@@ -145,9 +145,9 @@ def relist(st: State, fp, ip, table, btable, sim):
     the Simulation, for its tables)."""
     st.nstart[:] = 0
     st.bstart[:] = 0
+    # compiled for the arrays' types (a growth keeps them), its kernels bound as pointers
+    rebuild = bound_kernel("rebuild", kernel_args(st, sim.tables, fp, ip, sim.info))
     while True:
-        # (bound again after each growth: the lists are new arrays)
-        rebuild = bound_kernel("rebuild", kernel_args(st, sim.tables, fp, ip, sim.info))
         s = rebuild(st.pos, st.vel, st.omg, st.frc, st.trq, st.rad, st.mass, st.invm, st.invI, st.mat,
                     st.pid, st.own, st.xref, st.wnum, st.wslot, st.wgrain, st.whist, st.acc, st.dv, st.dw,
                     st.nstart, st.nj, st.hist, st.trs, st.trk, st.xk, st.xr, st.bsum,
