@@ -10,8 +10,9 @@ Conventions
 * Particles are kept sorted by cell at every list rebuild (spatial sorting); `pid` follows.
 * Half Verlet list in CSR form: row i holds j > i with |x_j - x_i| < r_i + r_j + skin.
   With one thread the rows run in order and j's reaction goes straight into j's column sum.
-  With more, the rows are cut into nblocks(n, threads) blocks of consecutive rows (fixed when
-  the state is made; results do not depend on it) run in parallel, each in order; a pair
+  With more, the rows are cut into nblocks(n, threads) blocks of consecutive rows (their count
+  fixed when the state is made, their boundaries moved toward equal block times every
+  BALANCE_STEPS steps: _balance; results depend on neither) run in parallel, each in order; a pair
   whose j lies in a later block ("cross" pair) is evaluated by both blocks, from the same
   inputs with the same code: by j's block first, into its slot of xc (the slots of column j are trs[j]..trs[j+1], in
   row order; xk/xr give each slot's pair and row), for j's column sum and the new history, and
@@ -393,19 +394,39 @@ def nblocks(n, threads):
     return min(16, max(2, n // 25_000), max(2, 2 * threads))
 
 
+# bsum columns of the row blocks' balance (the others: pair_forces): 12, 13 the block's cycles and
+# steps since the last balance, 14 the block's first row, 15 (block 0) the grain count those
+# first rows are for (any other: the even split b n / nb)
+BALANCE_STEPS = 64  # steps between two looks at the blocks' times
+BALANCE_TOL = 1.03  # the slowest block this much slower than the fastest: move the boundaries
+
+
+@njit(inline="always", **JIT)
+def _block_rows(bsum, n, b):
+    """Rows lo..hi-1 of row block b of n grains: the balanced cut (bsum column 14, _balance)
+    where it is set for n grains, else the even split."""
+    nb = bsum.shape[0]
+    if bsum[0, 15] != n:
+        return b * n // nb, (b + 1) * n // nb
+    lo = np.int64(bsum[b, 14])
+    hi = n if b == nb - 1 else np.int64(bsum[b + 1, 14])
+    return lo, hi
+
+
 @njit(**JIT)
-def _cross_slots(nstart, nj, n, nb, trs, xk, xr):
-    """The cross pairs' slots of nb row blocks: those of column j are trs[j]..trs[j + 1],
-    ordered by row; xk/xr[slot] = the pair and its row.  Returns the number of cross pairs
-    (the slots are assigned only when they fit in xk)."""
+def _cross_slots(nstart, nj, n, bsum, trs, xk, xr):
+    """The cross pairs' slots of the row blocks (_block_rows; bsum has a row per block): those of
+    column j are trs[j]..trs[j + 1], ordered by row; xk/xr[slot] = the pair and its row.
+    Returns the number of cross pairs (the slots are assigned only when they fit in xk)."""
+    nb = bsum.shape[0]
     for i in range(n + 1):
         trs[i] = 0
     # each block's pairs in one flat loop (a loop per row costs a mispredicted exit per row;
     # measured on the 25k bed: 0.72 ms); the row of a cross pair, when it has a slot, by
     # bisection of nstart (np.searchsorted)
     for b in range(nb):
-        hi = (b + 1) * n // nb
-        for k in range(nstart[b * n // nb], nstart[hi]):
+        lo, hi = _block_rows(bsum, n, b)
+        for k in range(nstart[lo], nstart[hi]):
             if nj[k] >= hi:
                 trs[nj[k] + 1] += 1
     for i in range(n):
@@ -414,8 +435,7 @@ def _cross_slots(nstart, nj, n, nb, trs, xk, xr):
         return trs[n]
     fill = trs[:n].copy()
     for b in range(nb):
-        lo = b * n // nb
-        hi = (b + 1) * n // nb
+        lo, hi = _block_rows(bsum, n, b)
         for k in range(nstart[lo], nstart[hi]):
             j = nj[k]
             if j >= hi:
@@ -425,6 +445,57 @@ def _cross_slots(nstart, nj, n, nb, trs, xk, xr):
                 xr[q] = lo + np.searchsorted(nstart[lo:hi + 1], k, side="right") - 1
                 fill[j] += 1
     return trs[n]
+
+
+@njit(**JIT)
+def _balance(nstart, nj, n, bsum, trs, xk, xr):
+    """Move the row blocks' boundaries so that the blocks take the same time: each block's
+    rows go half way to their share at the speed (rows per cycle) it ran at since the last
+    look (bsum columns 12, 13: pair_forces), if the slowest block was BALANCE_TOL slower than
+    the fastest; then the cross slots anew (the old cut is kept if they would not fit).
+    The threads share the cores with whatever else runs on the machine and the blocks' work
+    differs (on the 25k bed: 3 % more in block 1; on two threads block 1 ran 6-13 % longer
+    than block 0, 2026-12-18), and every block waits for the slowest at the end of the pass.
+    Results do not depend on where the boundaries are (pair_forces): a cut chosen from
+    timings changes no bit."""
+    nb = bsum.shape[0]
+    tmin = np.inf
+    tmax = 0.0
+    speed = 0.0
+    for b in range(nb):
+        lo, hi = _block_rows(bsum, n, b)
+        t = bsum[b, 12] / bsum[b, 13] if bsum[b, 13] > 0.0 else 0.0
+        tmin = min(tmin, t)
+        tmax = max(tmax, t)
+        speed += (hi - lo) / t if t > 0.0 and hi > lo else 0.0
+    move = tmin > 0.0 and tmax > BALANCE_TOL * tmin and speed > 0.0 and n >= 4 * nb
+    old_n = bsum[0, 15]
+    # column 12 keeps the old first rows while the new ones are tried
+    for b in range(nb):
+        lo, hi = _block_rows(bsum, n, b)
+        t = bsum[b, 12] / bsum[b, 13] if bsum[b, 13] > 0.0 else 0.0
+        bsum[b, 12] = lo
+        bsum[b, 13] = 0.5 * ((hi - lo) + n * ((hi - lo) / t) / speed) if move else 0.0
+    if move:
+        # at least a quarter, at most four times the even share (then scaled to n rows in all)
+        tot = 0.0
+        for b in range(nb):
+            bsum[b, 13] = min(max(bsum[b, 13], 0.25 * n / nb), 4.0 * n / nb)
+            tot += bsum[b, 13]
+        cum = 0.0
+        for b in range(nb):
+            bsum[b, 14] = float(min(max(np.int64(round(cum * n / tot)), b), n - (nb - b)))
+            cum += bsum[b, 13]
+        bsum[0, 14] = 0.0
+        bsum[0, 15] = n
+        if _cross_slots(nstart, nj, n, bsum, trs, xk, xr) > xk.shape[0]:
+            for b in range(nb):
+                bsum[b, 14] = bsum[b, 12]
+            bsum[0, 15] = old_n
+            _cross_slots(nstart, nj, n, bsum, trs, xk, xr)
+    for b in range(nb):
+        bsum[b, 12] = 0.0
+        bsum[b, 13] = 0.0
 
 
 @njit(inline="always", **JIT)
@@ -581,7 +652,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
         _copy_rows_(trk, nj, nstart, n)
     if tangent:
         _transfer_history_(nstart, nj, hist, old_start, old_j, old_hist, order, n)
-    ncross = _cross_slots(nstart, nj, n, bsum.shape[0], trs, xk, xr)  # (bsum: a row per row block)
+    ncross = _cross_slots(nstart, nj, n, bsum, trs, xk, xr)  # (bsum: a row per row block)
     # body candidates in the new indexing, with their history
     if nb > 0:
         skin = fp_[2]
@@ -990,7 +1061,8 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
 
     direct (one thread): the rows run in order and j's reaction goes into its column sum
     colf/colt[j], complete when row j is reached (every row < j is done).
-    Otherwise the rows are cut into the state's row blocks (nblocks), run in parallel, each in order.  A block
+    Otherwise the rows are cut into the state's row blocks (nblocks; their boundaries: _block_rows, moved
+    by _balance every BALANCE_STEPS passes from the blocks' times), run in parallel, each in order.  A block
     first evaluates the cross pairs into its columns (rows i of earlier blocks: _cross_eval,
     into their slots xc, the new history too) and starts each column sum from them, in row
     order; then it runs its rows as the direct mode does, its own cross pairs (j in a later
@@ -1007,7 +1079,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     After its rows, each block does the wall contacts of its grains (_wall_slots on
     the slots of grains lo..hi-1: wgrain is in grain order) and takes the largest relative
     overlap of its grains (bsum[blk, 9]; columns 10 and 11: the cycle counter at its start and
-    end, for bench/phases.py); the return value is the largest over the blocks, the
+    end, for bench/phases.py; 12 and 13 sum its time and passes for _balance); the return value is the largest over the blocks, the
     stability guard's input.  (A max reduction over the rows in the parallel loop would not
     do: Numba 0.68's parfor pass fails on it in this loop nest.)  Fusing the walls and the
     maximum here took two parallel regions, and their barriers, off every step.
@@ -1019,8 +1091,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     n = pos.shape[0]
     nb = 1 if direct else bsum.shape[0]  # the state's row blocks (nblocks)
     for blk in prange(nb):
-        lo = blk * n // nb
-        hi = (blk + 1) * n // nb
+        lo, hi = (0, n) if direct else _block_rows(bsum, n, blk)
         G = batg[blk]
         O = bato[blk]
         E = bent[blk]
@@ -1109,6 +1180,9 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
             mb = max(mb, ovl[np.uint64(i)])
         R[9] = mb
         R[11] = float(_cycles())
+        if not direct:
+            R[12] += R[11] - R[10]  # the block's time and steps since the last balance
+            R[13] += 1.0
     m = 0.0
     for blk in range(nb):
         m = max(m, bsum[blk, 9])
@@ -1122,6 +1196,9 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
             hist[k, 0] = xc[uq, 11] if t else 0.0
             hist[k, 1] = xc[uq, 12] if t else 0.0
             hist[k, 2] = xc[uq, 13] if t else 0.0
+    if not direct and bsum[nb - 1, 13] >= BALANCE_STEPS:
+        # (after the histories' copy back: that reads the cross slots of this pass)
+        _balance(nstart, nj, n, bsum, trs, xk, xr)
     return m
 
 

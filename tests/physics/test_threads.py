@@ -128,3 +128,58 @@ def test_pair_pass_stamps_each_block_with_the_cycle_counter():
     finally:
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     assert sim.state.bsum[0, 11] > sim.state.bsum[0, 10] > 0 and sim.state.bsum[1, 10] == 0.0
+
+
+def _cross_pairs_brute(s, n):
+    """Column j's cross pairs (rows i of earlier row blocks), in row order, by brute force over
+    the list and the blocks' cut (kernels._block_rows)."""
+    from cratersim import kernels as K
+    want = {}
+    for b in range(s.bsum.shape[0]):
+        lo, hi = K._block_rows(s.bsum, n, b)
+        for i in range(lo, hi):
+            for k in range(s.nstart[i], s.nstart[i + 1]):
+                if s.nj[k] >= hi:
+                    want.setdefault(int(s.nj[k]), []).append((k, i))
+    return want
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
+def test_block_cut_follows_the_blocks_times_and_changes_no_bit():
+    """The threaded pair pass moves its row blocks' boundaries toward equal block times
+    (kernels._balance, from each block's cycle counts): with the last block three times as slow
+    as the others, each block's rows go half way to their share at the speed it ran, and the
+    cross slots follow the new cut (brute force).  A run that starts from that cut (and moves
+    it on, from its own timings) ends bitwise where the one-thread run does."""
+    from cratersim import kernels as K
+    ref, e_ref = _run(1)
+    numba.set_num_threads(2)
+    sim = walled_cloud(7, 21)
+    sim.prime()  # the lists and the cut of the initial state (as advance's first call makes them)
+    s = sim.state
+    n = s.n
+    nb = s.bsum.shape[0]
+    rows = np.array([np.subtract(*K._block_rows(s.bsum, n, b)[::-1]) for b in range(nb)], float)
+    t = np.full(nb, 1.0e6)
+    t[-1] = 3.0e6
+    s.bsum[:, 12] = t * K.BALANCE_STEPS
+    s.bsum[:, 13] = K.BALANCE_STEPS
+    K._balance(s.nstart, s.nj, n, s.bsum, s.trs, s.xk, s.xr)
+    assert s.bsum[0, 15] == n and np.all(s.bsum[:, 12:14] == 0.0)
+    speed = rows / t
+    new = np.clip(0.5 * (rows + n * speed / speed.sum()), 0.25 * n / nb, 4.0 * n / nb)
+    starts = np.concatenate([[0.0], np.cumsum(new)[:-1]]) * n / new.sum()
+    got = np.array([K._block_rows(s.bsum, n, b)[0] for b in range(nb)])
+    assert np.all(np.abs(got - starts) <= 1.0), (got, starts)
+    assert K._block_rows(s.bsum, n, nb - 1)[1] == n and got[-1] > n - rows[-1], "the slow block lost rows"
+    want = _cross_pairs_brute(s, n)
+    assert sum(len(v) for v in want.values()) == s.trs[n] > 0
+    for j in range(n):
+        slots = range(s.trs[j], s.trs[j + 1])
+        assert [(int(s.xk[q]), int(s.xr[q])) for q in slots] == want.get(j, []), j
+    sim.advance(300 // 2)  # as _run does
+    sim.ip[8] = 1
+    sim.advance(300 - 300 // 2)
+    for name in ("pos", "vel", "omg", "frc", "trq"):
+        assert np.array_equal(ref.by_id(name), sim.by_id(name)), name
+    assert sim.energies()["total"] == e_ref["total"]
