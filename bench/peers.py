@@ -1,12 +1,14 @@
-"""cratersim against LIGGGHTS on the peers' settled stiff bed, alternating, in one run.
+"""cratersim against LIGGGHTS and LAMMPS on the peers' settled stiff bed, alternating, in one run.
 
-LIGGGHTS is run with the peers' own script (../shared/peers/liggghts/run_bench.sh, case
-lig_stiff: the 25,000-grain bed_stiff.restart, Hertz + tangential history, e 0.4, mu 0.5,
-walls, g, dt = 0.2 Rayleigh time) on 1 and 2 MPI ranks; cratersim loads the same grains from
-bed_stiff.data (same materials, epsilon, mu, walls, dt, skin 0.3 mm) on 1 and 2 threads.
-Both are timed over the same number of steps, `--repeat` times alternately; medians and the
-ratio are printed with each side's CPU use.  Skips cleanly when LIGGGHTS is not installed
-(`apt-get install liggghts openmpi-bin`).
+The peers are run with their own script (../shared/peers/liggghts/run_bench.sh) on 1 and 2 MPI
+ranks: LIGGGHTS case lig_stiff (the 25,000-grain bed_stiff.restart, Hertz + tangential history,
+e 0.4, mu 0.5, walls, g, dt = 0.2 Rayleigh time), LAMMPS case lmp_stiff (lammps_bed.in:
+pair_style granular, Hertz, Mindlin tangential, damping tuned to LIGGGHTS' e = 0.4, on
+bed_stiff.data after 200 untimed steps); cratersim loads the same grains from bed_stiff.data
+(same materials, epsilon, mu, walls, dt, skin 0.3 mm) on 1 and 2 threads.  All are timed over
+the same number of steps, `--repeat` times alternately; medians and the ratios are printed with
+each peer's CPU use.  A peer that is not installed is skipped (`apt-get install liggghts lammps
+openmpi-bin`); --tile and --impact run LIGGGHTS only (the peers have no LAMMPS deck for them).
 
 Caveat: the data file rounds positions to ~1e-8 m, the size of the static overlaps at
 E = 9.4e10 Pa, so cratersim's copy of the bed has fewer real contacts than LIGGGHTS' restart
@@ -40,12 +42,18 @@ HERE = Path(__file__).resolve().parent
 PEERS = HERE.parent.parent / "shared" / "peers" / "liggghts"
 
 
+#: the peers on the settled bed: name, executable, run_bench.sh case
+PEER_CODES = (("LIGGGHTS", "liggghts", "lig_stiff"), ("LAMMPS", "lmp", "lmp_stiff"))
+
+
 def liggghts_rate(steps: int, np_: int, case: str = "lig_stiff") -> tuple[float, str]:
+    """(particle-steps/s, cpu_util) of one run_bench.sh case (lig_* LIGGGHTS, lmp_* LAMMPS)."""
     env = dict(os.environ, CASES=case, NPS=str(np_))
     r = subprocess.run(["bash", str(PEERS / "run_bench.sh"), str(steps)], capture_output=True, text=True,
                        env=env, timeout=900)
     label = "impact" if case == "lig_impact" else "bed"
-    m = re.search(rf"liggghts {label} .*particle_steps_per_s=([0-9.e+]+).*cpu_util=(\S+)", r.stdout)
+    code = "lammps" if case.startswith("lmp") else "liggghts"
+    m = re.search(rf"{code} {label} .*particle_steps_per_s=([0-9.e+]+).*cpu_util=(\S+)", r.stdout)
     if not m:
         return float("nan"), r.stdout[-400:] + r.stderr[-400:]
     return float(m.group(1)), m.group(2)
@@ -161,9 +169,17 @@ def main(argv=None):
     ap.add_argument("--impact", action="store_true",
                     help="also the first STEPS steps of the peers' impact (100 m/s, 3 mm projectile)")
     args = ap.parse_args(argv)
-    if shutil.which("liggghts") is None or not (PEERS / "run_bench.sh").exists():
-        print("bench/peers.py: LIGGGHTS or the peers' scripts are not here (apt-get install liggghts "
-              "openmpi-bin; ../shared/peers/liggghts): skipped")
+    peers = [p for p in PEER_CODES if shutil.which(p[1]) is not None]
+    if not peers or not (PEERS / "run_bench.sh").exists():
+        print("bench/peers.py: neither LIGGGHTS nor LAMMPS, or not the peers' scripts, is here (apt-get install "
+              "liggghts lammps openmpi-bin; ../shared/peers/liggghts): skipped")
+        return 0
+    for name, exe, _ in PEER_CODES:
+        if (name, exe, _) not in peers:
+            print(f"bench/peers.py: {name} ({exe}) is not installed: its rows are skipped")
+    lig = any(p[0] == "LIGGGHTS" for p in peers)
+    if (args.tile > 1 or args.impact) and not lig:
+        print("bench/peers.py: --tile and --impact compare with LIGGGHTS, which is not installed: skipped")
         return 0
     import numba
     sys.path.insert(0, str(HERE))
@@ -174,28 +190,32 @@ def main(argv=None):
     sim = build(bed, 1)
     sim.advance(20)
     n = sim.state.n
-    res = {("cratersim", t): [] for t in (1, 2)}
-    res.update({("liggghts", p): [] for p in (1, 2)})
-    util = {}
+    res = {(c, t): [] for c in ["cratersim"] + [p[0] for p in peers] for t in (1, 2)}
+    util = {p[0]: {} for p in peers}
     for _ in range(args.repeat):
         for k in (1, 2):
-            numba.set_num_threads(k)
-            t0 = time.perf_counter()
-            sim.advance(args.steps)
-            res[("cratersim", k)].append(n * args.steps / (time.perf_counter() - t0))
-            rate, u = liggghts_rate(args.steps, k)
-            res[("liggghts", k)].append(rate)
-            util[k] = u
+            for name, _, case in peers:
+                numba.set_num_threads(k)
+                t0 = time.perf_counter()
+                sim.advance(args.steps)
+                res[("cratersim", k)].append(n * args.steps / (time.perf_counter() - t0))
+                rate, u = liggghts_rate(args.steps, k, case)
+                res[(name, k)].append(rate)
+                util[name][k] = u
     med = {key: statistics.median(v) for key, v in res.items()}
     import resource
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    print(f"settled stiff bed, {n} grains, {args.steps} steps, medians of {args.repeat} alternating runs")
+    print(f"settled stiff bed, {n} grains, {args.steps} steps, medians of {args.repeat} alternating runs "
+          f"(cratersim runs before each peer's run)")
     print(f"{'':12s} {'1 core':>14s} {'2 cores':>14s}")
     print(f"{'cratersim':12s} {med[('cratersim', 1)]:14.3e} {med[('cratersim', 2)]:14.3e}   (numba threads)")
-    print(f"{'LIGGGHTS':12s} {med[('liggghts', 1)]:14.3e} {med[('liggghts', 2)]:14.3e}   (MPI ranks; cpu_util {util})")
-    print(f"{'ratio':12s} {med[('cratersim', 1)] / med[('liggghts', 1)]:14.2f} {med[('cratersim', 2)] / med[('liggghts', 2)]:14.2f}")
-    print(f"cratersim contacts per grain {2 * sim.energies()['contacts'] / n:.2f} (LIGGGHTS' restart: about 4); "
-          f"cratersim peak RSS {rss:.0f} MB")
+    for name, _, _ in peers:
+        print(f"{name:12s} {med[(name, 1)]:14.3e} {med[(name, 2)]:14.3e}   (MPI ranks; cpu_util {util[name]})")
+    for name, _, _ in peers:
+        print(f"{'ratio ' + name:12s} {med[('cratersim', 1)] / med[(name, 1)]:14.2f} "
+              f"{med[('cratersim', 2)] / med[(name, 2)]:14.2f}")
+    print(f"cratersim contacts per grain {2 * sim.energies()['contacts'] / n:.2f} (LIGGGHTS' restart: about 4; "
+          f"LAMMPS starts from the same data file as cratersim); cratersim peak RSS {rss:.0f} MB")
     from bed_throughput import print_paper_prediction
     best = max(med[("cratersim", 2)], med[("cratersim", 1)])
     print_paper_prediction(print, best, 2 if best == med[("cratersim", 2)] else 1)
@@ -216,8 +236,8 @@ def main(argv=None):
         r1 = im[("cratersim", 1)] / im[("liggghts", 1)]
         r2 = im[("cratersim", 2)] / im[("liggghts", 2)]
         print(f"{'ratio':12s} {r1:14.2f} {r2:14.2f}   (impact ratio / bed ratio: "
-              f"{r1 / (med[('cratersim', 1)] / med[('liggghts', 1)]):.2f}, "
-              f"{r2 / (med[('cratersim', 2)] / med[('liggghts', 2)]):.2f})")
+              f"{r1 / (med[('cratersim', 1)] / med[('LIGGGHTS', 1)]):.2f}, "
+              f"{r2 / (med[('cratersim', 2)] / med[('LIGGGHTS', 2)]):.2f})")
     return 0
 
 
