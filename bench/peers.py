@@ -11,9 +11,12 @@ each peer's CPU use.  A peer that is not installed is skipped (`apt-get install 
 openmpi-bin`); --tile and --impact run LIGGGHTS only (the peers have no LAMMPS deck for them).
 
 Caveat: the data file rounds positions to ~1e-8 m, the size of the static overlaps at
-E = 9.4e10 Pa, so cratersim's copy of the bed has fewer real contacts than LIGGGHTS' restart
-(both counts are printed): cost grows with contacts, so the ratio favours cratersim somewhat
-until the bed is relaxed in cratersim first.
+E = 9.4e10 Pa, so a bed read from it has fewer real contacts than LIGGGHTS' restart and
+compacts as it runs, and cost grows with contacts (on one thread 7.5e6 particle-steps/s at 3.2
+contacts a grain, 6.0e6 at 3.9, 2026-12-18).  cratersim's bed is therefore first run
+`--relax` steps (16,000: 3.9-4.0 contacts a grain, about LIGGGHTS' 4; the count is printed);
+LAMMPS starts from the data file in each run (200 untimed steps, the peers' script), so its
+bed holds fewer contacts while timed, in LAMMPS' favour.
 
     python bench/peers.py [--steps 2000] [--repeat 2] [--impact]
     python bench/peers.py --tile 2 --steps 1000   # 100k grains: 2 x 2 copies of the bed
@@ -163,6 +166,9 @@ def build_impact(bed, vimp=100.0):
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--relax", type=int, default=16000,
+                    help="untimed steps of cratersim's bed first (from the rounded data file it compacts: "
+                         "about 3.2 contacts a grain at the start, 3.9-4.0 after 16,000 steps, as LIGGGHTS' restart)")
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--tile", type=int, default=1,
                     help="T x T copies of the bed from one data file (2: 100k grains), both codes")
@@ -188,8 +194,15 @@ def main(argv=None):
     if args.tile > 1:
         return tiled(bed, args)
     sim = build(bed, 1)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     sim.advance(20)
     n = sim.state.n
+    c0 = 2 * sim.energies()["contacts"] / n
+    sim.advance(args.relax)
+    print(f"cratersim's bed relaxed for {args.relax} steps: {c0:.2f} -> {2 * sim.energies()['contacts'] / n:.2f} "
+          f"contacts per grain")
+    # the impact goes into the relaxed bed (its positions; LIGGGHTS' impact starts from its restart)
+    relaxed = dict(bed, pos=sim.by_id("pos") + np.array([bed["box"]["x"][0], bed["box"]["y"][0], 0.0]))
     res = {(c, t): [] for c in ["cratersim"] + [p[0] for p in peers] for t in (1, 2)}
     util = {p[0]: {} for p in peers}
     for _ in range(args.repeat):
@@ -224,7 +237,7 @@ def main(argv=None):
         for _ in range(args.repeat):
             for k in (1, 2):
                 numba.set_num_threads(k)
-                isim = build_impact(bed)
+                isim = build_impact(relaxed)
                 t0 = time.perf_counter()
                 isim.advance(args.steps)
                 ires[("cratersim", k)].append(n * args.steps / (time.perf_counter() - t0))

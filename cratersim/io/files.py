@@ -261,7 +261,7 @@ def _load_state(g, deck):
     st.bcand[:ncand] = g["bcand"][...]
     from .. import kernels as K
     # the threaded pair pass's cross slots, from the saved list (as a rebuild makes them)
-    while (need := K._cross_slots(st.nstart, st.nj, n, st.bsum.shape[0], st.trs, st.xk, st.xr)) > st.cross_cap:
+    while (need := K._cross_slots(st.nstart, st.nj, n, st.bsum, st.trs, st.xk, st.xr)) > st.cross_cap:
         st.grow_cross(int(need))
     sim.state = st
     sim.step = int(g.attrs["step"])
