@@ -465,17 +465,17 @@ def _balance(nstart, nj, n, bsum, trs, xk, xr):
     for b in range(nb):
         lo, hi = _block_rows(bsum, n, b)
         t = bsum[b, 12] / bsum[b, 13] if bsum[b, 13] > 0.0 else 0.0
+        bsum[b, 13] = t  # (cycles a pass, for the next loop)
         tmin = min(tmin, t)
         tmax = max(tmax, t)
         speed += (hi - lo) / t if t > 0.0 and hi > lo else 0.0
     move = tmin > 0.0 and tmax > BALANCE_TOL * tmin and speed > 0.0 and n >= 4 * nb
     old_n = bsum[0, 15]
-    # column 12 keeps the old first rows while the new ones are tried
+    # column 12 keeps the old first rows while the new ones are tried, 13 the new row counts
     for b in range(nb):
         lo, hi = _block_rows(bsum, n, b)
-        t = bsum[b, 12] / bsum[b, 13] if bsum[b, 13] > 0.0 else 0.0
         bsum[b, 12] = lo
-        bsum[b, 13] = 0.5 * ((hi - lo) + n * ((hi - lo) / t) / speed) if move else 0.0
+        bsum[b, 13] = 0.5 * ((hi - lo) + n * ((hi - lo) / bsum[b, 13]) / speed) if move else 0.0
     if move:
         # at least a quarter, at most four times the even share (then scaled to n rows in all)
         tot = 0.0

@@ -18,7 +18,7 @@ def batch_buffers(n: int) -> dict:
     from .kernels import BATCH, BST, NGF, NOF, nblocks
     nbk = int(nblocks(n, numba.config.NUMBA_NUM_THREADS))
     return {"batg": ((nbk, NGF * BST), np.float64), "bato": ((nbk, NOF * BST), np.float64),
-            "bent": ((nbk, 3, BATCH), np.int32), "bsum": ((nbk, 16), np.float64)}  # 9 sums + the block's max overlap: 2 cache lines
+            "bent": ((nbk, 3, BATCH), np.int32), "bsum": ((nbk, 16), np.float64)}  # 9 sums, the max overlap, cycle stamps, the balance (kernels.pair_forces, _balance): 2 cache lines
 
 
 def batch_bytes(n: int) -> int:
