@@ -17,8 +17,9 @@ Conventions
   inputs with the same code: by j's block first, into its slot of xc (the slots of column j are trs[j]..trs[j+1], in
   row order; xk/xr give each slot's pair and row), for j's column sum and the new history, and
   by i's block in its walk, for i's row sum; so every sum adds the same terms in the same
-  order as with one thread (pair_forces).  Only the cross pairs (~3 % at 25k grains in 2
-  blocks) are stored: no per-pair force array.
+  order as with one thread (pair_forces).  Only the cross pairs (~1 % at 25k grains in 2
+  blocks: the blocks are slabs across the cells' slowest axis, chosen where the cuts are
+  smallest, slowest_axis) are stored: no per-pair force array.
   The touching pairs are evaluated in batches from gathered buffers (_lanes, _batch, _flush),
   summed in the order the rows list them.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
@@ -205,30 +206,92 @@ _contact = njit(**JITF)(_contact_py)
 # ----------------------------------------------------------------------------------------
 # binning and lists
 
+# The cells are numbered with one axis fastest and one slowest (ip[10]: the slowest; cell_axes),
+# so that the grains, sorted by cell, run through the box in slabs across the slowest axis: the
+# row blocks of the threaded pair pass (nblocks) are such slabs, and the pairs that cross a
+# block boundary (evaluated by both blocks, and fetched from the other core) are the pairs
+# across a plane normal to the slowest axis.  The list build picks that axis where the grains'
+# planes are smallest (slowest_axis): on the peers' 4 x 4 x 11.6 cm column of 25,000 grains
+# the vertical axis (1.0 % of the listed pairs cross the middle, against 2.8 % across a
+# vertical plane; 2 threads 1.08-1.15x as fast, one thread the same, bench/ab_inproc.py
+# both orders, 2026-12-18), on the paper's 20 x 20 x 7 cm bed a horizontal one.
+CUT_SWITCH = 1.2  # another axis's cut planes must hold this much fewer grains to switch to it
+
+
+@njit(inline="always", **JIT)
+def cell_axes(slow):
+    """The physical axes (0 x, 1 y, 2 z) of the fastest, middle and slowest cell index for
+    ip[10] = slow: y slowest (the default, and the order of every state written before the
+    choice existed), z fastest, x between; x slowest: z fastest, y between; z slowest: x
+    fastest, y between."""
+    if slow == 0:
+        return 2, 1, 0
+    if slow == 2:
+        return 0, 1, 2
+    return 2, 0, 1
+
+
 @njit(**JIT)
 def _cell_of(x, y, z, ox, oy, oz, cs, nx, ny, nz):
+    """The cell of a point, with x, y, z (origins, counts) given in index order: z fastest,
+    then x, then y (cell_axes: the caller passes the physical axes in that order).  Every
+    neighbour cell of a cell lies within nz * (nx + 1) cells of it in memory."""
     cx = int(math.floor((x - ox) / cs))
     cy = int(math.floor((y - oy) / cs))
     cz = int(math.floor((z - oz) / cs))
     cx = min(max(cx, 0), nx - 1)
     cy = min(max(cy, 0), ny - 1)
     cz = min(max(cz, 0), nz - 1)
-    # z fastest, then x, then y: beds are shallow, so every neighbour cell of a cell lies
-    # within nz * (nx + 1) cells of it in memory (z-layers of a wide bed would be nx * ny apart)
     return cz + nz * (cx + nx * cy)
+
+
+@njit(**JIT)
+def slowest_axis(pos, fp_, ip):
+    """The axis the cells' slowest index should follow: the one across which the planes that
+    cut the grains into quarters (by count) hold the fewest grains (the grains in the cell
+    slab of each cut, summed over the three cuts), so that row blocks (slabs across it) share
+    the fewest pairs.  The current axis (ip[10]) is kept unless another's cuts hold
+    CUT_SWITCH times fewer grains.  Fixed cuts, not the state's block count: the choice, and
+    so the order of every sum, does not depend on the number of threads."""
+    n = pos.shape[0]
+    cur = ip[10]
+    if n < 8:
+        return cur
+    cs = fp_[3]
+    best = cur
+    est = np.zeros(3)
+    for a in range(3):
+        m = ip[a]
+        h = np.zeros(m, np.int64)
+        o = fp_[4 + a]
+        for i in range(n):
+            c = int(math.floor((pos[i, a] - o) / cs))
+            h[min(max(c, 0), m - 1)] += 1
+        run = 0
+        q = 1
+        for c in range(m):
+            run += h[c]
+            while q <= 3 and 4 * run >= q * n:
+                est[a] += h[c]
+                q += 1
+    for a in range(3):
+        if est[a] * CUT_SWITCH < est[best]:
+            best = a
+    return best
 
 
 @njit(**JIT, no_cpython_wrapper=True)
 def bin_particles(pos, fp_, ip, cellid, cell_start, order):
     """Counting sort of particles by cell.  order[a] = old index of the a-th particle."""
     n = pos.shape[0]
-    nx, ny, nz = ip[0], ip[1], ip[2]
-    ox, oy, oz, cs = fp_[4], fp_[5], fp_[6], fp_[3]
-    ncell = nx * ny * nz
+    af, am, a_s = cell_axes(ip[10])  # the axes of the fastest, middle and slowest index
+    nf, nm, ns = ip[af], ip[am], ip[a_s]
+    of, om, os_, cs = fp_[4 + af], fp_[4 + am], fp_[4 + a_s], fp_[3]
+    ncell = nf * nm * ns
     for c in range(ncell + 1):
         cell_start[c] = 0
     for i in range(n):
-        c = _cell_of(pos[i, 0], pos[i, 1], pos[i, 2], ox, oy, oz, cs, nx, ny, nz)
+        c = _cell_of(pos[i, am], pos[i, a_s], pos[i, af], om, os_, of, cs, nm, ns, nf)
         cellid[i] = c
         cell_start[c + 1] += 1
     for c in range(ncell):
@@ -250,10 +313,11 @@ def search_chunks(n):
 @njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, out, over):
     """The neighbour search: for each particle a, the particles b > a (sorted indices) within
-    r_a + r_b + skin, in ascending order (counts[a]: their number).  With z the fastest cell
-    index, the three cells (z - 1 .. z + 1) of a column are one run of sorted particles: the 27
-    cells around a particle are 9 runs, of which the ones below it (y - 1, and y with x - 1)
-    are empty for b > a.
+    r_a + r_b + skin, in ascending order (counts[a]: their number).  Here x, y, z are the cell
+    index's middle, slowest and fastest axes (cell_axes, _cell_of): the three cells
+    (z - 1 .. z + 1) of a column are one run of sorted particles, so the 27 cells around a
+    particle are 9 runs, of which the ones below it (y - 1, and y with x - 1) are empty for
+    b > a.
 
     The particles are cut into search_chunks(n) chunks, searched in parallel, each writing its
     rows one after the other into a region of out of its own:
@@ -264,7 +328,8 @@ def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstar
     fill = True: the particles are sorted (order = identity) and chunk c writes the list
       itself, out = nj, from nstart[first row of c]."""
     n = pos.shape[0]
-    nx, ny, nz = ip[0], ip[1], ip[2]
+    af, am, a_s = cell_axes(ip[10])
+    nx, ny, nz = ip[am], ip[a_s], ip[af]  # the cell counts in index order (_cell_of)
     skin = fp_[2]
     nc = over.shape[0]
     cap = out.shape[0]
@@ -385,8 +450,10 @@ def nblocks(n, threads):
     build take the count from them).  Results do not depend on it: every sum adds the same
     terms in the same order with any number of blocks (pair_forces).  More blocks let more
     threads work but make more pairs cross a block boundary, and a cross pair is evaluated
-    twice and stored (z-fastest cells, measured: 25k grains in 2 blocks 3 % cross pairs, in 8
-    blocks 20 %; 100k in 4 blocks 3 %, in 8 blocks 8.5 %): one block per 25,000 grains, 2 to
+    twice and stored (measured with y-slowest cells, before slowest_axis chose the axis: 25k
+    grains in 2 blocks 3 % cross pairs, in 8 blocks 20 %; 100k in 4 blocks 3 %, in 8 blocks
+    8.5 %; with z slowest, as slowest_axis picks for those beds: 0.96 % and 2.8 %, 2026-12-18):
+    one block per 25,000 grains, 2 to
     16, and at most two per thread.  At 100k on 2 threads, 4 blocks ran 1.09x (2 blocks 1.05x)
     the speed of 8, medians of 6 rounds in one process (2026-12-17); at 400k, 4 blocks
     against 16 (one per 25,000 grains, before the cap) 1.11x and 1.06x (bench/ab_inproc.py
@@ -526,6 +593,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     """
     n = pos.shape[0]
     tangent = ip[3] != 0
+    ip[10] = slowest_axis(pos, fp_, ip)
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
     fill = n >= 0  # True

@@ -155,7 +155,8 @@ class Simulation:
         self.grid = (nx, ny, nz)
         self.state = State(n, nb, tangent, nx * ny * nz)
         self.fp = np.zeros(12)
-        self.ip = np.zeros(10, np.int64)
+        self.ip = np.zeros(11, np.int64)
+        self.ip[10] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
         self.fp[1] = deck.gravity.g
         self.fp[3] = max(L[0] / nx, L[1] / ny, grid_top / nz)
         self.fp[3] = max(cell_size, self.fp[3])

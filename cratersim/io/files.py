@@ -229,6 +229,10 @@ def _load_state(g, deck):
     sim.tangent = bool(g.attrs["tangent"])
     sim.fp = g["fp"][...].copy()
     sim.ip = g["ip"][...].copy()
+    if sim.ip.shape[0] < 11:
+        # written before the cells' slowest axis was chosen (ip[10], kernels.cell_axes): y, the
+        # order its grains and lists are sorted in
+        sim.ip = np.concatenate([sim.ip, np.ones(11 - sim.ip.shape[0], np.int64)])
     sim.grid = tuple(int(x) for x in sim.ip[0:3])
     sim.info = np.zeros(2)
     npair = int(g["nj"].shape[0])

@@ -113,6 +113,36 @@ def walled_cloud(n_side, seed, radius=1e-3):
     return sim
 
 
+def walled_column(axis, seed, n_short=5, n_long=15, radius=1e-3):
+    """A frictional glass lattice n_short x n_short wide and n_long long along `axis` (0 x, 1 y,
+    2 z), jittered, slightly overlapping, with random velocities and spins, in a box whose
+    walls touch the outer grains (as walled_cloud; the box twice as high as the grains).  The
+    list build should number the cells with `axis` slowest (kernels.slowest_axis).  Returns
+    the Simulation (not yet advanced)."""
+    rng = np.random.default_rng(seed)
+    shape = [n_short] * 3
+    shape[axis] = n_long
+    spacing = 0.97
+    a = spacing * 2.0 * radius * 1.2
+    idx = np.stack(np.meshgrid(*[np.arange(k) for k in shape], indexing="ij"), axis=-1).reshape(-1, 3)
+    n = idx.shape[0]
+    rad = radius * (1.0 + 0.2 * (2.0 * rng.random(n) - 1.0))
+    edge = 0.5 * 2.0 * radius * 0.97
+    pos = idx * a + edge + 0.01 * radius * (2.0 * rng.random((n, 3)) - 1.0)
+    L = [(k - 1) * a + 2.0 * edge for k in shape]
+    L[2] *= 2.0
+    vel = 0.5 * rng.standard_normal((n, 3))
+    vel -= vel.mean(axis=0)
+    omg = 0.5 / radius * rng.standard_normal((n, 3))
+    deck = make_deck(material=GLASS, radius=radius, count=n, box=tuple(L), restitution=0.4, friction=0.5,
+                     walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8, radius_spread=0.2)
+    sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
+    m = sphere_mass(radius, GLASS["density"])
+    E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]
+    sim.set_dt(hertz_theory(m / 2, radius / 2, e_star(E, nu, E, nu), 2.0)["t_c"] / 50)
+    return sim
+
+
 def min_gap(pos, radii):
     """Smallest surface gap of a set of spheres (negative: overlap), brute force."""
     d = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)

@@ -6,7 +6,7 @@ positions being those of the last rebuild (state.xref); each pair exactly once.
 import numpy as np
 import pytest
 
-from physics_scenes import make_deck, make_simulation
+from physics_scenes import make_deck, make_simulation, walled_column
 
 N = 500
 R = 1e-3
@@ -87,6 +87,45 @@ def test_verlet_list_equals_brute_force(skin):
         sim.advance(20)
         npairs = max(npairs, _check_list(sim))
     assert sim.ip[7] - rebuilds >= 3, "the grains must have moved through rebuilds"
+
+
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_cells_run_slowest_along_the_long_axis_and_the_list_stays_exact(axis):
+    """The list build numbers the cells with the axis slowest across which the grains' cut
+    planes hold the fewest grains (kernels.slowest_axis: a column's long axis), and the
+    search (whose 27-cell stencil is written in that index order) still finds exactly the
+    brute-force pairs, through rebuilds."""
+    from cratersim import kernels as K
+    sim = walled_column(axis, 5)
+    sim.advance(1)
+    assert int(sim.ip[10]) == axis
+    assert K.cell_axes(axis)[2] == axis and sorted(K.cell_axes(axis)) == [0, 1, 2]
+    npairs = _check_list(sim)
+    assert npairs > sim.state.n, "the test needs many pairs"
+    # the sorted order runs in slabs across the long axis: the first quarter of the rows lies
+    # in the first third of the column
+    s = sim.state
+    q = s.pos[: s.n // 4, axis]
+    assert q.max() < s.pos[:, axis].min() + 0.34 * np.ptp(s.pos[:, axis])
+    for _ in range(3):
+        sim.ip[8] = 1
+        sim.advance(20)
+        assert int(sim.ip[10]) == axis
+        _check_list(sim)
+
+
+def test_slowest_axis_keeps_the_current_one_unless_another_cuts_fewer_grains():
+    """A cube's cuts hold about as many grains across every axis: the current choice stays
+    (CUT_SWITCH); a column's long axis wins from any start."""
+    from cratersim import kernels as K
+    sim = walled_column(2, 6, n_short=7, n_long=7)
+    for cur in (0, 1, 2):
+        sim.ip[10] = cur
+        assert K.slowest_axis(sim.state.pos, sim.fp, sim.ip) == cur
+    sim = walled_column(0, 6)
+    for cur in (0, 1, 2):
+        sim.ip[10] = cur
+        assert K.slowest_axis(sim.state.pos, sim.fp, sim.ip) == 0
 
 
 def test_list_holds_every_contact_between_rebuilds():

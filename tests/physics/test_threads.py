@@ -4,7 +4,7 @@ import numba
 import numpy as np
 import pytest
 
-from physics_scenes import walled_cloud
+from physics_scenes import walled_cloud, walled_column
 
 
 def _run(threads, nsteps=300):
@@ -30,6 +30,30 @@ def test_bitwise_identical_one_and_two_threads():
         assert np.array_equal(s1.by_id(name), s2.by_id(name)), name
     for k in ("total", "elastic_tangential", "dissipated_normal", "dissipated_wall"):
         assert e1[k] == e2[k], k
+
+
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
+@pytest.mark.parametrize("axis", [0, 2])
+def test_bitwise_identical_one_and_two_threads_with_cells_slowest_along_x_or_z(axis):
+    """The same with the cells numbered x or z slowest (a column along that axis: the row
+    blocks are slabs across it)."""
+    out = []
+    for threads in (1, 2):
+        numba.set_num_threads(threads)
+        sim = walled_column(axis, 9)
+        sim.advance(150)
+        sim.ip[8] = 1
+        sim.advance(150)
+        assert int(sim.ip[10]) == axis
+        out.append((sim, sim.energies()))
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    (s1, e1), (s2, e2) = out
+    assert e1["contacts"] > 30 and e1["wall_contacts"] > 5
+    assert int(s2.state.trs[s2.state.n]) > 0, "pairs across the row blocks"
+    assert np.array_equal(s1.state.pid, s2.state.pid)
+    for name in ("pos", "vel", "omg", "frc", "trq"):
+        assert np.array_equal(s1.by_id(name), s2.by_id(name)), name
+    assert e1["total"] == e2["total"]
 
 
 def test_threading_layer_is_not_tbb_by_default():
