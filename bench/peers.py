@@ -18,7 +18,7 @@ contacts a grain, 6.0e6 at 3.9, 2026-12-18).  cratersim's bed is therefore first
 LAMMPS starts from the data file in each run (200 untimed steps, the peers' script), so its
 bed holds fewer contacts while timed, in LAMMPS' favour.
 
-    python bench/peers.py [--steps 2000] [--repeat 2] [--impact]
+    python bench/peers.py [--steps 2000] [--repeat 2] [--impact [--vimp 300 --impact-steps 11200]]
     python bench/peers.py --tile 2 --steps 1000   # 100k grains: 2 x 2 copies of the bed
 
 --tile T writes T x T copies of bed_stiff.data side by side into one data file and runs both
@@ -60,6 +60,32 @@ def liggghts_rate(steps: int, np_: int, case: str = "lig_stiff") -> tuple[float,
     if not m:
         return float("nan"), r.stdout[-400:] + r.stderr[-400:]
     return float(m.group(1)), m.group(2)
+
+
+def liggghts_impact_rate(steps: int, np_: int, vimp: float) -> tuple[float, str]:
+    """(particle-steps/s, its IMPACT_END line) of LIGGGHTS' impact: run_bench.sh's lig_impact
+    case (impact.in on bed_stiff.restart, the same variables) with the projectile at vimp m/s,
+    run here so that the speed can be set (run_bench.sh keeps impact.in's 100 m/s)."""
+    import tempfile
+    restart = PEERS / "beds" / "bed_stiff.restart"
+    if not restart.exists():
+        return float("nan"), f"no {restart}"
+    with tempfile.TemporaryDirectory(prefix="cratersim-peers-impact-") as tmp:
+        shutil.copy(PEERS / "impact.in", tmp)
+        os.symlink(restart, Path(tmp) / "bed_stiff.restart")
+        cmd = ["liggghts", "-in", "impact.in", "-var", "tag", "stiff", "-var", "E", "9.4e10", "-var", "Ep", "7.0e10",
+               "-var", "dtfrac", "0.2", "-var", "nsteps", str(steps), "-var", "vimp", repr(float(vimp)),
+               "-var", "thevery", "500", "-log", "none"]
+        if np_ > 1:
+            cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(np_)] + cmd
+        r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=150 + steps // 20,
+                           env=dict(os.environ, OMP_NUM_THREADS="1"))
+    m = re.search(r"IMPACT_START.*?Loop time of ([0-9.e+]+) on \d+ procs for (\d+) steps with (\d+) atoms",
+                  r.stdout, re.S)
+    end = re.search(r"^IMPACT_END.*$", r.stdout, re.M)
+    if not m:
+        return float("nan"), r.stdout[-400:] + r.stderr[-400:]
+    return int(m.group(3)) * int(m.group(2)) / float(m.group(1)), end.group(0) if end else ""
 
 
 def write_tiled(bed, tile: int, path: Path):
@@ -173,7 +199,10 @@ def main(argv=None):
     ap.add_argument("--tile", type=int, default=1,
                     help="T x T copies of the bed from one data file (2: 100k grains), both codes")
     ap.add_argument("--impact", action="store_true",
-                    help="also the first STEPS steps of the peers' impact (100 m/s, 3 mm projectile)")
+                    help="also the first steps of the peers' impact (a 3 mm aluminium projectile, 100 m/s)")
+    ap.add_argument("--vimp", type=float, default=100.0, help="the impact's projectile speed, m/s (impact.in: 100)")
+    ap.add_argument("--impact-steps", type=int, default=None,
+                    help="the impact's timed steps (default STEPS; 11200: its first 2 ms)")
     args = ap.parse_args(argv)
     peers = [p for p in PEER_CODES if shutil.which(p[1]) is not None]
     if not peers or not (PEERS / "run_bench.sh").exists():
@@ -233,17 +262,22 @@ def main(argv=None):
     best = max(med[("cratersim", 2)], med[("cratersim", 1)])
     print_paper_prediction(print, best, 2 if best == med[("cratersim", 2)] else 1)
     if args.impact:
+        isteps = args.impact_steps or args.steps
         ires = {(c, k): [] for c in ("cratersim", "liggghts") for k in (1, 2)}
         for _ in range(args.repeat):
             for k in (1, 2):
                 numba.set_num_threads(k)
-                isim = build_impact(relaxed)
+                isim = build_impact(relaxed, args.vimp)
                 t0 = time.perf_counter()
-                isim.advance(args.steps)
-                ires[("cratersim", k)].append(n * args.steps / (time.perf_counter() - t0))
-                ires[("liggghts", k)].append(liggghts_rate(args.steps, k, "lig_impact")[0])
+                isim.advance(isteps)
+                ires[("cratersim", k)].append(n * isteps / (time.perf_counter() - t0))
+                rate, lig_end = liggghts_impact_rate(isteps, k, args.vimp)
+                ires[("liggghts", k)].append(rate)
         im = {key: statistics.median(v) for key, v in ires.items()}
-        print(f"impact, first {args.steps} steps (projectile contacts {isim.energies()['body_contacts']} at the end)")
+        print(f"impact at {args.vimp:g} m/s, first {isteps} steps ({isteps * isim.dt * 1e3:.2f} ms; projectile "
+              f"contacts {isim.energies()['body_contacts']} at the end)")
+        print(f"  projectile at the end: cratersim z {isim.state.bpos[0, 2] * 1e3:.2f} mm, vz "
+              f"{isim.state.bvel[0, 2]:.2f} m/s; LIGGGHTS {lig_end}")
         print(f"{'cratersim':12s} {im[('cratersim', 1)]:14.3e} {im[('cratersim', 2)]:14.3e}")
         print(f"{'LIGGGHTS':12s} {im[('liggghts', 1)]:14.3e} {im[('liggghts', 2)]:14.3e}")
         r1 = im[("cratersim", 1)] / im[("liggghts", 1)]
