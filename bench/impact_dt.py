@@ -8,6 +8,7 @@ error of each run is its difference to the finest run of the same code.
 
     python bench/impact_dt.py                 # 0.25 ms (about 3 min on 2 cores)
     python bench/impact_dt.py --ms 0.5 --divs 1,2,4
+    python bench/impact_dt.py --mu 0 --divs 1,2,8     # other contact constants: cratersim only
 
 Both codes compare at equal dt in peers.py; at equal error they would not run at equal dt
 wherever the errors differ, as they do here (README, Speed).
@@ -52,6 +53,8 @@ def main(argv=None):
     ap.add_argument("--ms", type=float, default=0.25, help="simulated time, ms")
     ap.add_argument("--vimp", type=float, default=300.0)
     ap.add_argument("--divs", default="1,2,4,8", help="dt divided by these (cratersim)")
+    ap.add_argument("--mu", type=float, default=0.5, help="friction of every contact (impact.in: 0.5)")
+    ap.add_argument("--e", type=float, default=0.4, help="restitution of every contact (impact.in: 0.4)")
     args = ap.parse_args(argv)
     from bed_throughput import DEFAULT_BED, read_lammps_data
     from peers import build_impact
@@ -59,20 +62,20 @@ def main(argv=None):
     base = round(args.ms * 1e-3 / DT)
     rows = []
     for f in (int(x) for x in args.divs.split(",")):
-        sim = build_impact(bed, args.vimp)
+        sim = build_impact(bed, args.vimp, args.e, args.mu)
         sim.set_dt(DT / f)
         sim.advance(base * f)
         rows.append(("cratersim", f, float(sim.state.bpos[0, 2]), float(sim.state.bvel[0, 2])))
         print(f"cratersim dt/{f}: z {rows[-1][2] * 1e3:.3f} mm, vz {rows[-1][3]:.2f} m/s", flush=True)
-    for f in (1, 4):
+    for f in (1, 4) if (args.mu, args.e) == (0.5, 0.4) else ():  # impact.in's constants only
         r = liggghts(0.2 / f, base * f, args.vimp)
         if r is None:
             print("LIGGGHTS: not installed, or its restart is missing: skipped")
             break
         rows.append(("LIGGGHTS", f, r[0], r[1]))
         print(f"LIGGGHTS dt/{f}: z {r[0] * 1e3:.3f} mm, vz {r[1]:.2f} m/s", flush=True)
-    print(f"\nprojectile after {base} steps of dt = {DT:.4g} s ({base * DT * 1e3:.3f} ms) at {args.vimp:g} m/s; "
-          f"error = the difference to the same code's finest run")
+    print(f"\nprojectile after {base} steps of dt = {DT:.4g} s ({base * DT * 1e3:.3f} ms) at {args.vimp:g} m/s, "
+          f"mu {args.mu:g}, e {args.e:g}; error = the difference to the same code's finest run")
     for code in ("cratersim", "LIGGGHTS"):
         mine = [r for r in rows if r[0] == code]
         if not mine:

@@ -160,9 +160,10 @@ def tiled(bed, args) -> int:
     return 0
 
 
-def build_impact(bed, vimp=100.0):
+def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5):
     """The peers' impact.in: a 3 mm aluminium projectile (E 7e10, nu 0.33, rho 2700) at vimp
-    straight down onto the box centre, its centre R + Rp + 0.2 mm above the top grain centre."""
+    straight down onto the box centre, its centre R + Rp + 0.2 mm above the top grain centre
+    (restitution and friction: every contact's, walls' too; impact.in's 0.4 and 0.5)."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
     from cratersim.solver import build_tables
@@ -174,8 +175,8 @@ def build_impact(bed, vimp=100.0):
         "particles": {"radius": 1e-3, "count": 1, "material": "quartz"},
         "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17},
                       "projectile": {"density": 2700.0, "youngs_modulus": 7.0e10, "poisson_ratio": 0.33}},
-        "contact": {"restitution": 0.4, "friction": 0.5},
-        "walls": {"restitution": 0.4, "friction": 0.5},
+        "contact": {"restitution": restitution, "friction": friction},
+        "walls": {"restitution": restitution, "friction": friction},
         "gravity": {"g": 9.8},
         "time": {"dt": 1.7845e-7},
         "neighbour": {"skin": 0.3},
