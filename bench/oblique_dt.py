@@ -24,7 +24,7 @@ DT = 1.7845e-7
 R = 1e-3
 
 
-def run(v, angle, mu, e, div):
+def run(v, angle, mu, e, div, after=40):
     """Grain 0's velocity and spin after the collision, dt = DT / div."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
@@ -46,7 +46,7 @@ def run(v, angle, mu, e, div):
     sim = make_simulation(deck, pos, np.full(2, R), vel=np.array([0.5 * vrel, -0.5 * vrel]))
     sim.set_dt(DT / div)
     sim.prime()
-    sim.advance(int(round(3 * gap / v / (DT / div))) + 40 * div)  # the approach, the contact, past it
+    sim.advance(int(round(3 * gap / v / (DT / div))) + after * div)  # the approach, the contact, past it
     return sim.by_id("vel")[0].copy(), sim.by_id("omg")[0].copy()
 
 
@@ -57,9 +57,10 @@ def main(argv=None):
     ap.add_argument("--mu", type=float, default=0.5)
     ap.add_argument("--e", type=float, default=0.9)
     ap.add_argument("--divs", default="1,4,8,16,32,64")
+    ap.add_argument("--after", type=int, default=40, help="steps (of the peers' dt) run after the approach")
     args = ap.parse_args(argv)
     divs = [int(x) for x in args.divs.split(",")]
-    res = [(f, *run(args.v, args.angle, args.mu, args.e, f)) for f in divs]
+    res = [(f, *run(args.v, args.angle, args.mu, args.e, f, args.after)) for f in divs]
     ref = res[-1]
     print(f"two quartz grains at {args.v:g} m/s, {args.angle:g} degrees, e {args.e:g}, mu {args.mu:g}; grain 0 after "
           f"the collision (its difference to the dt/{ref[0]} run)")
