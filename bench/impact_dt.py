@@ -16,12 +16,9 @@ wherever the errors differ, as they do here (README, Speed).
 from __future__ import annotations
 
 import argparse
-import os
 import re
 import shutil
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -31,20 +28,13 @@ DT = 1.7845e-7
 
 
 def liggghts(dtfrac: float, steps: int, vimp: float) -> tuple[float, float] | None:
-    """(z, vz) of LIGGGHTS' projectile after `steps` steps of impact.in at dtfrac, 2 ranks."""
-    from peers import PEERS
-    restart = PEERS / "beds" / "bed_stiff.restart"
-    if shutil.which("liggghts") is None or not restart.exists():
+    """(z, vz) of LIGGGHTS' projectile after `steps` steps of impact.in at dtfrac, 2 ranks
+    (peers.liggghts_impact_rate); None where LIGGGHTS or its restart is missing."""
+    from peers import PEERS, liggghts_impact_rate
+    if shutil.which("liggghts") is None or not (PEERS / "beds" / "bed_stiff.restart").exists():
         return None
-    with tempfile.TemporaryDirectory(prefix="cratersim-impact-dt-") as tmp:
-        shutil.copy(PEERS / "impact.in", tmp)
-        os.symlink(restart, Path(tmp) / "bed_stiff.restart")
-        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", "2", "liggghts", "-in", "impact.in",
-               "-var", "tag", "stiff", "-var", "E", "9.4e10", "-var", "Ep", "7.0e10", "-var", "dtfrac", repr(dtfrac),
-               "-var", "nsteps", str(steps), "-var", "vimp", repr(vimp), "-var", "thevery", "500", "-log", "none"]
-        r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=600,
-                           env=dict(os.environ, OMP_NUM_THREADS="1"))
-    m = re.search(r"^IMPACT_END .* zproj (\S+) vzproj (\S+)", r.stdout, re.M)
+    _, end = liggghts_impact_rate(steps, 2, vimp, dtfrac)
+    m = re.search(r"zproj (\S+) vzproj (\S+)", end)
     return (float(m.group(1)), float(m.group(2))) if m else None
 
 

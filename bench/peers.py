@@ -62,10 +62,11 @@ def liggghts_rate(steps: int, np_: int, case: str = "lig_stiff") -> tuple[float,
     return float(m.group(1)), m.group(2)
 
 
-def liggghts_impact_rate(steps: int, np_: int, vimp: float) -> tuple[float, str]:
+def liggghts_impact_rate(steps: int, np_: int, vimp: float, dtfrac: float = 0.2) -> tuple[float, str]:
     """(particle-steps/s, its IMPACT_END line) of LIGGGHTS' impact: run_bench.sh's lig_impact
-    case (impact.in on bed_stiff.restart, the same variables) with the projectile at vimp m/s,
-    run here so that the speed can be set (run_bench.sh keeps impact.in's 100 m/s)."""
+    case (impact.in on bed_stiff.restart, the same variables) with the projectile at vimp m/s
+    and dt = dtfrac Rayleigh times, run here so that those can be set (run_bench.sh keeps
+    impact.in's 100 m/s and dtfrac 0.2)."""
     import tempfile
     restart = PEERS / "beds" / "bed_stiff.restart"
     if not restart.exists():
@@ -74,7 +75,7 @@ def liggghts_impact_rate(steps: int, np_: int, vimp: float) -> tuple[float, str]
         shutil.copy(PEERS / "impact.in", tmp)
         os.symlink(restart, Path(tmp) / "bed_stiff.restart")
         cmd = ["liggghts", "-in", "impact.in", "-var", "tag", "stiff", "-var", "E", "9.4e10", "-var", "Ep", "7.0e10",
-               "-var", "dtfrac", "0.2", "-var", "nsteps", str(steps), "-var", "vimp", repr(float(vimp)),
+               "-var", "dtfrac", repr(float(dtfrac)), "-var", "nsteps", str(steps), "-var", "vimp", repr(float(vimp)),
                "-var", "thevery", "500", "-log", "none"]
         if np_ > 1:
             cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(np_)] + cmd
