@@ -51,3 +51,39 @@ def test_a_dense_wall_history_from_before_slots_still_loads(tmp_path):
     assert np.allclose(back.by_id("pos"), sim.by_id("pos"), rtol=0, atol=1e-12)
     e0, e1 = sim.energies(), back.energies()
     assert abs(e1["total"] - e0["total"]) <= 1e-9 * abs(e0["total"])
+
+
+def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bitwise(tmp_path):
+    """States written before the list build chose the cells' slowest axis (an ip of 10 entries)
+    were sorted with y slowest: they load with ip[10] = 1 and go on exactly as the run that
+    wrote them; a column along z switches to z at its next list build."""
+    from cratersim.io.files import load_state, save_state
+    from physics_scenes import walled_column
+    sim = _scene()
+    assert int(sim.ip[10]) == 1                        # a cube: y stays
+    with h5py.File(tmp_path / "s.h5", "w") as f:
+        g = f.create_group("state")
+        save_state(g, sim)
+        ip = g["ip"][...]
+        del g["ip"]
+        g["ip"] = ip[:10]                              # the layout written before ip[10]
+    with h5py.File(tmp_path / "s.h5", "r") as f:
+        back = load_state(f["state"], sim.deck)
+    assert back.ip.shape[0] == 11 and int(back.ip[10]) == 1
+    sim.advance(150)
+    back.advance(150)
+    for name in ("pos", "vel", "omg"):
+        assert np.array_equal(back.by_id(name), sim.by_id(name)), name
+    col = walled_column(2, 3)
+    col.ip[10] = 1
+    with h5py.File(tmp_path / "c.h5", "w") as f:
+        g = f.create_group("state")
+        save_state(g, col)
+        ip = g["ip"][...]
+        del g["ip"]
+        g["ip"] = ip[:10]
+    with h5py.File(tmp_path / "c.h5", "r") as f:
+        back = load_state(f["state"], col.deck)
+    assert int(back.ip[10]) == 1
+    back.advance(1)                                    # the first step builds the lists
+    assert int(back.ip[10]) == 2
