@@ -6,7 +6,7 @@ in cratersim (from the data file, not relaxed: the same bed at every dt) and, wh
 installed, in LIGGGHTS (impact.in from its restart, dtfrac 0.2 and 0.05, 2 ranks).  The
 error of each run is its difference to the finest run of the same code.
 
-    python bench/impact_dt.py                 # 0.25 ms (about 3 min on 2 cores)
+    python bench/impact_dt.py                 # 0.25 ms (80 s on 2 cores, 2026-12-18)
     python bench/impact_dt.py --ms 0.5 --divs 1,2,4
     python bench/impact_dt.py --mu 0 --divs 1,2,8     # other contact constants: cratersim only
 

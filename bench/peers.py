@@ -36,6 +36,7 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -54,12 +55,16 @@ def liggghts_rate(steps: int, np_: int, case: str = "lig_stiff") -> tuple[float,
     env = dict(os.environ, CASES=case, NPS=str(np_))
     r = subprocess.run(["bash", str(PEERS / "run_bench.sh"), str(steps)], capture_output=True, text=True,
                        env=env, timeout=900)
-    label = "impact" if case == "lig_impact" else "bed"
     code = "lammps" if case.startswith("lmp") else "liggghts"
-    m = re.search(rf"{code} {label} .*particle_steps_per_s=([0-9.e+]+).*cpu_util=(\S+)", r.stdout)
+    m = re.search(rf"{code} bed .*particle_steps_per_s=([0-9.e+]+).*cpu_util=(\S+)", r.stdout)
     if not m:
         return float("nan"), r.stdout[-400:] + r.stderr[-400:]
     return float(m.group(1)), m.group(2)
+
+
+def _ranks(cmd: list, np_: int) -> list:
+    """cmd under mpirun on np_ ranks (as run_bench.sh launches the peers), or as is for one."""
+    return ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(np_)] + cmd if np_ > 1 else cmd
 
 
 def liggghts_impact_rate(steps: int, np_: int, vimp: float, dtfrac: float = 0.2) -> tuple[float, str]:
@@ -67,7 +72,6 @@ def liggghts_impact_rate(steps: int, np_: int, vimp: float, dtfrac: float = 0.2)
     case (impact.in on bed_stiff.restart, the same variables) with the projectile at vimp m/s
     and dt = dtfrac Rayleigh times, run here so that those can be set (run_bench.sh keeps
     impact.in's 100 m/s and dtfrac 0.2)."""
-    import tempfile
     restart = PEERS / "beds" / "bed_stiff.restart"
     if not restart.exists():
         return float("nan"), f"no {restart}"
@@ -77,9 +81,7 @@ def liggghts_impact_rate(steps: int, np_: int, vimp: float, dtfrac: float = 0.2)
         cmd = ["liggghts", "-in", "impact.in", "-var", "tag", "stiff", "-var", "E", "9.4e10", "-var", "Ep", "7.0e10",
                "-var", "dtfrac", repr(float(dtfrac)), "-var", "nsteps", str(steps), "-var", "vimp", repr(float(vimp)),
                "-var", "thevery", "500", "-log", "none"]
-        if np_ > 1:
-            cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(np_)] + cmd
-        r = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp, timeout=150 + steps // 20,
+        r = subprocess.run(_ranks(cmd, np_), capture_output=True, text=True, cwd=tmp, timeout=150 + steps // 20,
                            env=dict(os.environ, OMP_NUM_THREADS="1"))
     m = re.search(r"IMPACT_START.*?Loop time of ([0-9.e+]+) on \d+ procs for (\d+) steps with (\d+) atoms",
                   r.stdout, re.S)
@@ -114,9 +116,7 @@ def liggghts_tiled_rate(data: Path, half: float, steps: int, np_: int) -> tuple[
     """(particle-steps/s, contacts per particle at the end) of LIGGGHTS on a tiled data file."""
     cmd = ["liggghts", "-in", str(HERE / "liggghts_tiled_bed.in"), "-var", "data", str(data), "-var", "half",
            repr(half), "-var", "bench", str(steps), "-log", "none"]
-    if np_ > 1:
-        cmd = ["mpirun", "--allow-run-as-root", "--oversubscribe", "-np", str(np_)] + cmd
-    r = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=data.parent,
+    r = subprocess.run(_ranks(cmd, np_), capture_output=True, text=True, timeout=900, cwd=data.parent,
                        env=dict(os.environ, OMP_NUM_THREADS="1"))
     m = re.search(rf"BENCH_START.*?Loop time of ([0-9.e+]+) on \d+ procs for {steps} steps with (\d+) atoms",
                   r.stdout, re.S)
@@ -127,8 +127,6 @@ def liggghts_tiled_rate(data: Path, half: float, steps: int, np_: int) -> tuple[
 
 
 def tiled(bed, args) -> int:
-    import tempfile
-
     import numba
     from bed_throughput import build, read_lammps_data
     with tempfile.TemporaryDirectory(prefix="cratersim-peers-") as tmp:

@@ -212,8 +212,8 @@ _contact = njit(**JITF)(_contact_py)
 # block boundary (evaluated by both blocks, and fetched from the other core) are the pairs
 # across a plane normal to the slowest axis.  The list build picks that axis where the grains'
 # planes are smallest (slowest_axis): on the peers' 4 x 4 x 11.6 cm column of 25,000 grains
-# the vertical axis (1.0 % of the listed pairs cross the middle, against 2.8 % across a
-# vertical plane; 2 threads 1.08-1.15x as fast, one thread the same, bench/ab_inproc.py
+# the vertical axis (0.96 % of the listed pairs cross the middle, against 2.8 % across a
+# vertical plane; 2 threads 1.09-1.11x as fast, one thread the same, bench/ab_inproc.py
 # both orders, 2026-12-18), on the paper's 20 x 20 x 7 cm bed a horizontal one.
 CUT_SWITCH = 1.2  # another axis's cut planes must hold this much fewer grains to switch to it
 
@@ -231,18 +231,18 @@ def cell_axes(slow):
     return 2, 0, 1
 
 
+@njit(inline="always", **JIT)
+def _slab(x, o, cs, m):
+    """The cell slab 0..m-1 of coordinate x along one axis (origin o, cell size cs)."""
+    return min(max(int(math.floor((x - o) / cs)), 0), m - 1)
+
+
 @njit(**JIT)
 def _cell_of(x, y, z, ox, oy, oz, cs, nx, ny, nz):
     """The cell of a point, with x, y, z (origins, counts) given in index order: z fastest,
     then x, then y (cell_axes: the caller passes the physical axes in that order).  Every
     neighbour cell of a cell lies within nz * (nx + 1) cells of it in memory."""
-    cx = int(math.floor((x - ox) / cs))
-    cy = int(math.floor((y - oy) / cs))
-    cz = int(math.floor((z - oz) / cs))
-    cx = min(max(cx, 0), nx - 1)
-    cy = min(max(cy, 0), ny - 1)
-    cz = min(max(cz, 0), nz - 1)
-    return cz + nz * (cx + nx * cy)
+    return _slab(z, oz, cs, nz) + nz * (_slab(x, ox, cs, nx) + nx * _slab(y, oy, cs, ny))
 
 
 @njit(**JIT)
@@ -265,8 +265,7 @@ def slowest_axis(pos, fp_, ip):
         h = np.zeros(m, np.int64)
         o = fp_[4 + a]
         for i in range(n):
-            c = int(math.floor((pos[i, a] - o) / cs))
-            h[min(max(c, 0), m - 1)] += 1
+            h[_slab(pos[i, a], o, cs, m)] += 1
         run = 0
         q = 1
         for c in range(m):
