@@ -55,14 +55,19 @@ def read_lammps_data(path):
     return dict(id=a[:, 0].astype(np.int64) - 1, radius=0.5 * a[:, 2], density=a[:, 3], pos=a[:, 4:7], box=box)
 
 
-def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim"):
+def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim", friction_cap=None):
+    """The peers' bed constants; friction_cap: contact.friction_cap ("normal": the peers' Coulomb
+    limit), None: the deck's default (and a tree from before the key, for ab_inproc.py)."""
     validate = importlib.import_module(package + ".deck").validate
     mu = 0.5 if friction else 0.0
+    contact = {"restitution": 0.4, "friction": mu}
+    if friction_cap is not None:
+        contact["friction_cap"] = friction_cap
     return validate({
         "box": {"size": list(L)},
         "particles": {"radius": 1e-3, "count": 1, "material": "quartz"},
         "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
-        "contact": {"restitution": 0.4, "friction": mu},
+        "contact": contact,
         "walls": {"restitution": 0.4, "friction": mu, "enabled": walls},
         "gravity": {"g": 9.8 if gravity else 0.0},
         "time": {"dt": dt},

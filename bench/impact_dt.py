@@ -45,6 +45,8 @@ def main(argv=None):
     ap.add_argument("--divs", default="1,2,4,8", help="dt divided by these (cratersim)")
     ap.add_argument("--mu", type=float, default=0.5, help="friction of every contact (impact.in: 0.5)")
     ap.add_argument("--e", type=float, default=0.4, help="restitution of every contact (impact.in: 0.4)")
+    ap.add_argument("--cap", choices=("elastic", "normal"), default="normal",
+                    help="contact.friction_cap (normal: the peers' Coulomb limit; elastic: the paper's)")
     args = ap.parse_args(argv)
     from bed_throughput import DEFAULT_BED, read_lammps_data
     from peers import build_impact
@@ -52,7 +54,7 @@ def main(argv=None):
     base = round(args.ms * 1e-3 / DT)
     rows = []
     for f in (int(x) for x in args.divs.split(",")):
-        sim = build_impact(bed, args.vimp, args.e, args.mu)
+        sim = build_impact(bed, args.vimp, args.e, args.mu, args.cap)
         sim.set_dt(DT / f)
         sim.advance(base * f)
         rows.append(("cratersim", f, float(sim.state.bpos[0, 2]), float(sim.state.bvel[0, 2])))
@@ -65,7 +67,7 @@ def main(argv=None):
         rows.append(("LIGGGHTS", f, r[0], r[1]))
         print(f"LIGGGHTS dt/{f}: z {r[0] * 1e3:.3f} mm, vz {r[1]:.2f} m/s", flush=True)
     print(f"\nprojectile after {base} steps of dt = {DT:.4g} s ({base * DT * 1e3:.3f} ms) at {args.vimp:g} m/s, "
-          f"mu {args.mu:g}, e {args.e:g}; error = the difference to the same code's finest run")
+          f"mu {args.mu:g}, e {args.e:g}, cap {args.cap}; error = the difference to the same code's finest run")
     for code in ("cratersim", "LIGGGHTS"):
         mine = [r for r in rows if r[0] == code]
         if not mine:

@@ -24,7 +24,7 @@ DT = 1.7845e-7
 R = 1e-3
 
 
-def run(v, angle, mu, e, div, after=40):
+def run(v, angle, mu, e, div, after=40, cap="elastic"):
     """Grain 0's velocity and spin after the collision, dt = DT / div."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
@@ -32,7 +32,7 @@ def run(v, angle, mu, e, div, after=40):
         "box": {"size": [0.02, 0.02, 0.02]},
         "particles": {"radius": R, "count": 2, "material": "quartz"},
         "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
-        "contact": {"restitution": e, "friction": mu},
+        "contact": {"restitution": e, "friction": mu, "friction_cap": cap},
         "walls": {"enabled": False},
         "gravity": {"g": 0.0},
         "time": {"dt": DT},
@@ -56,13 +56,15 @@ def main(argv=None):
     ap.add_argument("--angle", type=float, default=30.0, help="degrees from the line of centres")
     ap.add_argument("--mu", type=float, default=0.5)
     ap.add_argument("--e", type=float, default=0.9)
+    ap.add_argument("--cap", choices=("elastic", "normal"), default="elastic",
+                    help="contact.friction_cap: Coulomb limit on the elastic or the total normal force")
     ap.add_argument("--divs", default="1,4,8,16,32,64")
     ap.add_argument("--after", type=int, default=40, help="steps (of the peers' dt) run after the approach")
     args = ap.parse_args(argv)
     divs = [int(x) for x in args.divs.split(",")]
-    res = [(f, *run(args.v, args.angle, args.mu, args.e, f, args.after)) for f in divs]
+    res = [(f, *run(args.v, args.angle, args.mu, args.e, f, args.after, args.cap)) for f in divs]
     ref = res[-1]
-    print(f"two quartz grains at {args.v:g} m/s, {args.angle:g} degrees, e {args.e:g}, mu {args.mu:g}; grain 0 after "
+    print(f"two quartz grains at {args.v:g} m/s, {args.angle:g} degrees, e {args.e:g}, mu {args.mu:g}, cap {args.cap}; grain 0 after "
           f"the collision (its difference to the dt/{ref[0]} run)")
     for f, v, w in res:
         print(f"  dt/{f:<3d} v {np.array2string(v, precision=3)} m/s ({np.abs(v - ref[1]).max():.3f})  "

@@ -5,7 +5,8 @@ ranks: LIGGGHTS case lig_stiff (the 25,000-grain bed_stiff.restart, Hertz + tang
 e 0.4, mu 0.5, walls, g, dt = 0.2 Rayleigh time), LAMMPS case lmp_stiff (lammps_bed.in:
 pair_style granular, Hertz, Mindlin tangential, damping tuned to LIGGGHTS' e = 0.4, on
 bed_stiff.data after 200 untimed steps); cratersim loads the same grains from bed_stiff.data
-(same materials, epsilon, mu, walls, dt, skin 0.3 mm) on 1 and 2 threads.  All are timed over
+(same materials, epsilon, mu, walls, dt, skin 0.3 mm, and the peers' Coulomb limit: mu times
+the total normal force, `contact.friction_cap = "normal"`) on 1 and 2 threads.  All are timed over
 the same number of steps, `--repeat` times alternately; medians and the ratios are printed with
 each peer's CPU use.  A peer that is not installed is skipped (`apt-get install liggghts lammps
 openmpi-bin`); --tile and --impact run LIGGGHTS only (the peers have no LAMMPS deck for them).
@@ -45,6 +46,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 PEERS = HERE.parent.parent / "shared" / "peers" / "liggghts"
 
+
+#: contact.friction_cap of cratersim's scenes here: the peers' Coulomb limit (LIGGGHTS: xmu *
+#: fabs(Fn) in tangential_model_history.h; LAMMPS' granular mindlin: mu times the total normal force)
+CAP = "normal"
 
 #: the peers on the settled bed: name, executable, run_bench.sh case
 PEER_CODES = (("LIGGGHTS", "liggghts", "lig_stiff"), ("LAMMPS", "lmp", "lmp_stiff"))
@@ -138,7 +143,7 @@ def tiled(bed, args) -> int:
         for _ in range(args.repeat):
             for k in (1, 2):
                 numba.set_num_threads(k)
-                sim = build(tb, 1)
+                sim = build(tb, 1, friction_cap=CAP)
                 sim.advance(100)
                 t0 = time.perf_counter()
                 sim.advance(args.steps)
@@ -159,10 +164,11 @@ def tiled(bed, args) -> int:
     return 0
 
 
-def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5):
+def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP):
     """The peers' impact.in: a 3 mm aluminium projectile (E 7e10, nu 0.33, rho 2700) at vimp
     straight down onto the box centre, its centre R + Rp + 0.2 mm above the top grain centre
-    (restitution and friction: every contact's, walls' too; impact.in's 0.4 and 0.5)."""
+    (restitution and friction: every contact's, walls' too; impact.in's 0.4 and 0.5; cap:
+    contact.friction_cap)."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
     from cratersim.solver import build_tables
@@ -174,7 +180,7 @@ def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5):
         "particles": {"radius": 1e-3, "count": 1, "material": "quartz"},
         "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17},
                       "projectile": {"density": 2700.0, "youngs_modulus": 7.0e10, "poisson_ratio": 0.33}},
-        "contact": {"restitution": restitution, "friction": friction},
+        "contact": {"restitution": restitution, "friction": friction, "friction_cap": cap},
         "walls": {"restitution": restitution, "friction": friction},
         "gravity": {"g": 9.8},
         "time": {"dt": 1.7845e-7},
@@ -222,7 +228,7 @@ def main(argv=None):
     bed = read_lammps_data(DEFAULT_BED)
     if args.tile > 1:
         return tiled(bed, args)
-    sim = build(bed, 1)
+    sim = build(bed, 1, friction_cap=CAP)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
     sim.advance(20)
     n = sim.state.n

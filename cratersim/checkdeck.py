@@ -58,7 +58,10 @@ def derived(deck) -> list[tuple[str, str]]:
                                      f"development machine; scale by your own rate)"),
              ("memory estimate", f"{(bpg * n + fixed) / 1e6:.1f} MB ({bpg:.0f} bytes per grain, "
                                  f"{fixed / 1e6:.1f} MB fixed)"),
-             ("friction and rotation", "on" if tangent else "off (mu = 0: no history, no rotation)"),
+             ("friction and rotation", (f"on, Coulomb limit mu times the "
+                                        f"{'total' if deck.contact.friction_cap == 'normal' else 'elastic'} "
+                                        f"normal force (contact.friction_cap)")
+              if tangent else "off (mu = 0: no history, no rotation)"),
              ("gravity", f"{deck.gravity.g:g} m/s^2" if deck.gravity.g > 0 else "off")]
     return rows
 

@@ -65,6 +65,9 @@ class Contact(_M):
     restitution: float = Field(0.4, ge=0, le=1, description="normal coefficient of restitution epsilon (-)")
     friction: float = Field(0.5, ge=0, description="Coulomb friction coefficient mu (-)")
     damping: Literal["calibrated", "paper"] = Field("calibrated", description="dashpot calibration")
+    friction_cap: Literal["elastic", "normal"] = Field(
+        "elastic", description="Coulomb limit: mu times the elastic normal force (the paper) or the total "
+                               "normal force, dashpot included (LIGGGHTS, LAMMPS)")
     pairs: list[PairContact] = Field(default_factory=list, description="per material pair overrides")
 
 

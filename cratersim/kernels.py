@@ -159,22 +159,39 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     hz += tz * dt
     ks = ktr * kn
     eta = alpha_t * smk  # alpha_t arrives times sqrt(k_s / k_n): eta_s = alpha_t sqrt(m* k_s)
-    gx = ks * hx + eta * tx
-    gy = ks * hy + eta * ty
-    gz = ks * hz + eta * tz
-    g2 = gx * gx + gy * gy + gz * gz
-    cap = mu * fel
-    # sliding: the tangential force is mu times the elastic normal force, along the trial
-    # force; the spring is reset to hold all of it (no dashpot while sliding)
-    slide = g2 > cap * cap
-    ss = cap / math.sqrt(g2)
-    gx = gx * ss if slide else gx
-    gy = gy * ss if slide else gy
-    gz = gz * ss if slide else gz
-    reset = slide and ks > 0.0
-    hx = gx / ks if reset else hx
-    hy = gy / ks if reset else hy
-    hz = gz / ks if reset else hz
+    sx = ks * hx
+    sy = ks * hy
+    sz = ks * hz
+    s2 = sx * sx + sy * sy + sz * sz
+    # mu < 0 (contact.friction_cap = "normal", solver.Tables.kmu): the limit is |mu| times the
+    # total normal force, dashpot included, as LIGGGHTS and LAMMPS take it; else mu times the
+    # elastic part (the paper, model.md sec. 2)
+    cap = abs(mu) * (fn if mu < 0.0 else fel)
+    # the slider: when the spring's force exceeds the limit (the paper's rule: the tangential
+    # ELASTIC force against it; LIGGGHTS' too), the spring is rescaled to hold exactly the
+    # limit and the force is the limit, no dashpot.  Else the force is spring + dashpot, cut
+    # to the limit along itself (Coulomb holds for the whole force; the spring keeps its
+    # length).  Testing spring + dashpot against the limit to decide slip, and resetting the
+    # spring to hold it, made slip depend on dt (the dashpot's share is O(1), the growth of
+    # spring and limit in a step O(dt)): an oblique collision at 13 steps a contact came out
+    # 3.5 m/s off (bench/oblique_dt.py; 0.15 m/s now).  A zero limit (mu = 0, or no normal
+    # force) leaves no force.  One square root: r scales the spring (slide) or the force (cut);
+    # where neither, r is not used (and may be inf or NaN: q = 0).
+    fsx = sx + eta * tx  # spring + dashpot
+    fsy = sy + eta * ty
+    fsz = sz + eta * tz
+    g2 = fsx * fsx + fsy * fsy + fsz * fsz
+    c2 = cap * cap
+    slide = s2 > c2
+    cut = g2 > c2
+    q = s2 if slide else g2
+    r = cap / math.sqrt(q)
+    gx = sx * r if slide else (fsx * r if cut else fsx)
+    gy = sy * r if slide else (fsy * r if cut else fsy)
+    gz = sz * r if slide else (fsz * r if cut else fsz)
+    hx = hx * r if slide else hx
+    hy = hy * r if slide else hy
+    hz = hz * r if slide else hz
     work_t = (gx * wx + gy * wy + gz * wz) * dt
     return fx + gx, fy + gy, fz + gz, gx, gy, gz, dis_n, work_t, hx, hy, hz
 

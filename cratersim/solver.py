@@ -37,6 +37,14 @@ class Tables:
     e_pair: np.ndarray
     e_wall: float
     damping: str
+    cap: str = "elastic"  # contact.friction_cap
+    kmu: np.ndarray | None = None   # mu as the kernels take it: -mu where the cap is on the total
+    kmuw: np.ndarray | None = None  # normal force (kernels._hertz), mu where on the elastic part
+
+    def __post_init__(self):
+        sign = -1.0 if self.cap == "normal" else 1.0
+        self.kmu = sign * self.mu
+        self.kmuw = sign * self.muw
 
 
 def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tables:
@@ -74,7 +82,8 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
         alphw[a, 1] = alpha_paper(w.restitution)
         alphw[a, 2] = alphw[a, 1] * math.sqrt(ktrw[a])
         muw[a] = w.friction
-    return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model)
+    return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model,
+                  deck.contact.friction_cap)
 
 
 @dataclass
@@ -135,7 +144,7 @@ def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
             s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
             s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
             s.bold_hist, s.mark,
-            t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, fp, ip, info)
+            t.est, t.ktr, t.alph, t.kmu, t.estw, t.ktrw, t.alphw, t.kmuw, fp, ip, info)
 
 
 class Simulation:

@@ -57,7 +57,12 @@ What the benchmarks show about this model (cratersim.kernels._contact):
   separating with d > 0): friction then acts with no normal force.  The dashpot is driven by
   the half-step velocity, so the elastic/viscous split of the normal impulse converges only to
   first order in dt: at 200 steps per contact kappa(0.5) is realised as 0.953 (0.957 in the
-  limit), which is the 0.35 % offset of tests 6-8 against the kappa theory.
+  limit), which is the 0.35 % offset of tests 6-8 against the kappa theory.  With
+  contact.friction_cap = "normal" (mu times the total normal force, LIGGGHTS' and LAMMPS'
+  limit; plane_impact / pair_impact / plane_spin / pair_spin take cap=) kappa = 1: tests 6 and 7
+  then meet the plain rigid-body theory within 0.3 % (tests/verification/test_chung_ooi.py).
+* Slip is decided on the spring's force alone (the paper's rule); the spring + dashpot force
+  of a sticking contact is cut to the limit along itself, so Coulomb bounds the whole force.
 * No tangential dashpot while sliding: the gross-sliding results carry no trace of the
   tangential damping (they are the kappa theory above for e = 0.5 as for e = 1).
 * k_s / k_n = 1 / (2 (1 + nu)) (the shear-to-Young's ratio, secant k_n) instead of Mindlin's
@@ -270,13 +275,13 @@ def _props(material):
     return dict(MATERIALS[material]) if isinstance(material, str) else dict(material)
 
 
-def _deck(props, r_max, box, *, e, mu, damping, walls, plane_material=False):
+def _deck(props, r_max, box, *, e, mu, damping, walls, plane_material=False, cap="elastic"):
     from cratersim.deck import validate
     return validate({
         "box": {"size": [box, box, box]},
         "particles": {"radius": r_max, "count": 1, "material": "m"},
         "materials": {"m": props},
-        "contact": {"restitution": e, "friction": mu, "damping": damping},
+        "contact": {"restitution": e, "friction": mu, "damping": damping, "friction_cap": cap},
         "walls": {"enabled": walls, "restitution": e, "friction": mu,
                   "material": "m" if plane_material else None},
         "gravity": {"g": 0.0},
@@ -321,12 +326,12 @@ def _run(deck, pos, radii, vel, omg, t_c, steps, gap, record, normal):
 
 
 def plane_impact(material, r, v_n, v_t=0.0, spin=0.0, *, e=1.0, mu=0.0, damping="calibrated",
-                 plane="rigid", steps=STEPS_PER_CONTACT, record=False) -> dict:
+                 plane="rigid", steps=STEPS_PER_CONTACT, record=False, cap="elastic") -> dict:
     """One sphere hitting the floor (z = 0), touching at the start.
 
     Centre velocity (v_t, 0, -v_n), spin (0, spin, 0) (spin < 0 moves the contact point along +x).
     plane: "rigid" (no wall material) or "elastic" (a wall of the sphere's own material).
-    dt = t_c / steps with t_c the elastic Hertz contact time at v_n.
+    cap: contact.friction_cap.  dt = t_c / steps with t_c the elastic Hertz contact time at v_n.
     """
     p = _props(material)
     E, nu = p["youngs_modulus"], p["poisson_ratio"]
@@ -334,7 +339,7 @@ def plane_impact(material, r, v_n, v_t=0.0, spin=0.0, *, e=1.0, mu=0.0, damping=
     m = sphere_mass(r, p["density"])
     th = hertz_impact(m, r, Es, v_n)
     box = 40.0 * r
-    deck = _deck(p, r, box, e=e, mu=mu, damping=damping, walls=True, plane_material=(plane != "rigid"))
+    deck = _deck(p, r, box, e=e, mu=mu, damping=damping, walls=True, plane_material=(plane != "rigid"), cap=cap)
     pos = np.array([[0.5 * box, 0.5 * box, r]])
     vel = np.array([[v_t, 0.0, -v_n]])
     omg = np.array([[0.0, spin, 0.0]])
@@ -345,7 +350,7 @@ def plane_impact(material, r, v_n, v_t=0.0, spin=0.0, *, e=1.0, mu=0.0, damping=
 
 
 def pair_impact(material, r1, r2, v1, v2, w1=0.0, w2=0.0, *, e=1.0, mu=0.0, damping="calibrated",
-                steps=STEPS_PER_CONTACT, record=False) -> dict:
+                steps=STEPS_PER_CONTACT, record=False, cap="elastic") -> dict:
     """Sphere 1 (left) and sphere 2 (right) on the x axis, touching, no walls.
 
     Centre velocities (v1, 0, 0) and (v2, 0, 0); spins (0, w1, 0), (0, w2, 0): equal w1 = w2
@@ -359,7 +364,7 @@ def pair_impact(material, r1, r2, v1, v2, w1=0.0, w2=0.0, *, e=1.0, mu=0.0, damp
     rmax = max(r1, r2)
     box = 10.0 * (r1 + r2)
     c = 0.5 * box
-    deck = _deck(p, rmax, box, e=e, mu=mu, damping=damping, walls=False)
+    deck = _deck(p, rmax, box, e=e, mu=mu, damping=damping, walls=False, cap=cap)
     pos = np.array([[c - r1, c, c], [c + r2, c, c]])
     vel = np.array([[v1, 0.0, 0.0], [v2, 0.0, 0.0]])
     omg = np.array([[0.0, w1, 0.0], [0.0, w2, 0.0]])
@@ -398,12 +403,14 @@ def _patch(n, r1, v1, w1, v1f, w1f, v2=None, w2=None, v2f=None, w2f=None, r2=0.0
                 spin=float(np.asarray(w1) @ ax), spin_out=float(np.asarray(w1f) @ ax))
 
 
-def _model_coefficients(e, damping):
-    """(realised e, kappa) of the kernels' normal law for set restitution e (independent ODE)."""
+def _model_coefficients(e, damping, cap="elastic"):
+    """(realised e, kappa) of the kernels' normal law for set restitution e (independent ODE);
+    kappa = 1 where the cap is on the total normal force (contact.friction_cap = "normal")."""
     from cratersim.physics.contact import damping_alpha
     if e >= 1.0:
         return 1.0, 1.0
-    return damped_hertz(float(damping_alpha(e, damping)))
+    e_m, kap = damped_hertz(float(damping_alpha(e, damping)))
+    return e_m, (1.0 if cap == "normal" else kap)
 
 
 def _oblique_record(quant, th, mo, extra=None):
@@ -571,8 +578,8 @@ def _spin_quantities(q, mu, e):
                 normal_restitution=q["vn_out"] / q["vn"])
 
 
-def _spin_rows(runs, mu, e, damping, pair):
-    e_m, kap = _model_coefficients(e, damping)
+def _spin_rows(runs, mu, e, damping, pair, cap="elastic"):
+    e_m, kap = _model_coefficients(e, damping, cap)
     rows = []
     for w0, o in runs:
         n = o["n"]
@@ -602,28 +609,28 @@ def _spin_rows(runs, mu, e, damping, pair):
 
 def plane_spin(material="al_alloy", spin=TEST6["spin"], radius=TEST6["radius"], v_n=TEST6["normal_speed"],
                e=TEST6["restitution"], mu=TEST6["friction"], damping="calibrated",
-               steps=STEPS_PER_CONTACT) -> dict:
+               steps=STEPS_PER_CONTACT, cap="elastic") -> dict:
     """Test 6: rigid plane, normal speed v_n, no tangential centre velocity, spin omega.
 
     Returns per omega (rad/s): tan_in = u_t/v_n = omega r / v_n, tan_out = u_t'/v_n',
     beta = -u_t'/u_t, chi, vt_out (m/s), spin_out (omega' r, rolling sense, m/s), with
     *_theory / *_model, sliding, energy_ratio.
     """
-    runs = [(w, plane_impact(material, radius, v_n, 0.0, -w, e=e, mu=mu, damping=damping, steps=steps))
+    runs = [(w, plane_impact(material, radius, v_n, 0.0, -w, e=e, mu=mu, damping=damping, steps=steps, cap=cap))
             for w in spin]
-    return _spin_rows(runs, mu, e, damping, pair=False)
+    return _spin_rows(runs, mu, e, damping, pair=False, cap=cap)
 
 
 def pair_spin(material="al_alloy", spin=TEST7["spin"], radius=TEST7["radius"], speed=TEST7["speed"],
               e=TEST7["restitution"], mu=TEST7["friction"], damping="calibrated",
-              steps=STEPS_PER_CONTACT) -> dict:
+              steps=STEPS_PER_CONTACT, cap="elastic") -> dict:
     """Test 7: two identical spheres, each at `speed`, both spinning at omega about the same axis
     (their surfaces slide against each other at 2 omega r).  Quantities of sphere 1: vt_out
     (centre tangential velocity along the slip, m/s), spin_out (omega' r, m/s), beta, tan_out, ...
     """
     runs = [(w, pair_impact(material, radius, radius, speed, -speed, w, w, e=e, mu=mu, damping=damping,
-                            steps=steps)) for w in spin]
-    return _spin_rows(runs, mu, e, damping, pair=True)
+                            steps=steps, cap=cap)) for w in spin]
+    return _spin_rows(runs, mu, e, damping, pair=True, cap=cap)
 
 
 def unequal_pair_spin(material="al_alloy", spin=TEST8["spin"], radius=TEST8["radius"],

@@ -329,3 +329,20 @@ def test_run_all_and_plots(tmp_path):
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == [f"chung_ooi_test{k}.png" for k in range(1, 9)]
     assert all((tmp_path / p).stat().st_size > 10_000 for p in pngs)
+
+
+@pytest.mark.parametrize("kind", ["plane", "pair"])
+def test_total_normal_force_cap_is_plain_rigid_body_theory(kind):
+    """contact.friction_cap = "normal" (LIGGGHTS, LAMMPS): in gross sliding the tangential
+    impulse is mu P_n itself, so tests 6 and 7 meet the plain rigid-body theory (kappa = 1)
+    to the offset of the normal law alone; with the elastic cap the same runs stay kappa below."""
+    run = C.plane_spin if kind == "plane" else C.pair_spin
+    spin = (10.0, 21.0)  # chi 0.34 and 0.16 (plane), lower for the pair: gross sliding
+    r = run("al_alloy", spin=spin, cap="normal")
+    assert np.all(r["chi"] < SLIDE) and np.all(r["sliding"])
+    assert np.allclose(r["vt_out"] / r["vt_out_theory"], 1.0, atol=3e-3)
+    assert np.allclose(r["beta"], r["beta_theory"], atol=0.01)
+    assert np.allclose(r["beta"], r["beta_model"], atol=0.01)  # the model is the theory here
+    _, kappa = C.damped_hertz(PC.damping_alpha(0.5, "calibrated"))
+    el = run("al_alloy", spin=spin)
+    assert np.allclose(el["vt_out"] / el["vt_out_theory"], kappa, atol=5e-3)
