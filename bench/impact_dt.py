@@ -9,9 +9,12 @@ error of each run is its difference to the finest run of the same code.
     python bench/impact_dt.py                 # 0.25 ms (80 s on 2 cores, 2026-12-18)
     python bench/impact_dt.py --ms 0.5 --divs 1,2,4
     python bench/impact_dt.py --mu 0 --divs 1,2,8     # other contact constants: cratersim only
+    python bench/impact_dt.py --cap elastic           # the paper's Coulomb limit (cratersim only)
 
-Both codes compare at equal dt in peers.py; at equal error they would not run at equal dt
-wherever the errors differ, as they do here (README, Speed).
+Both codes compare at equal dt in peers.py.  Measured 2026-12-18, 11:00 (the peers' Coulomb
+limit, --cap normal): cratersim 0.080 mm from its dt/8 run at dt, LIGGGHTS 0.176 mm from its
+dt/4 run, so the equal-dt comparison does not favour cratersim (README, Speed).  Before
+89832de (slip decided on spring + dashpot, the paper's cap) cratersim was 0.44 mm off.
 """
 from __future__ import annotations
 
@@ -59,7 +62,7 @@ def main(argv=None):
         sim.advance(base * f)
         rows.append(("cratersim", f, float(sim.state.bpos[0, 2]), float(sim.state.bvel[0, 2])))
         print(f"cratersim dt/{f}: z {rows[-1][2] * 1e3:.3f} mm, vz {rows[-1][3]:.2f} m/s", flush=True)
-    for f in (1, 4) if (args.mu, args.e) == (0.5, 0.4) else ():  # impact.in's constants only
+    for f in (1, 4) if (args.mu, args.e, args.cap) == (0.5, 0.4, "normal") else ():  # impact.in's model only
         r = liggghts(0.2 / f, base * f, args.vimp)
         if r is None:
             print("LIGGGHTS: not installed, or its restart is missing: skipped")

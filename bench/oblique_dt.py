@@ -8,10 +8,13 @@ dt: about 13 steps per contact at this speed) divided by 1, 4, 8, 16, 32, 64 and
     python bench/oblique_dt.py                        # e 0.9, mu 0.5, 30 degrees
     python bench/oblique_dt.py --e 0.4 --angle 10
     python bench/oblique_dt.py --mu 0                 # frictionless: the normal part alone
+    python bench/oblique_dt.py --cap normal           # the Coulomb limit on the total normal force
 
-Measured 2026-12-18 (e 0.9, mu 0.5, 30 degrees): grain 0's tangential velocity 13.48 m/s at
-dt, 12.80 at dt/4, 11.36 at dt/8, 10.61, 10.20, 9.99 at dt/64: first order in dt, 3.5 m/s off
-at the peers' dt and 1.4 at dt/8; the normal part (--mu 0) converges.
+Measured 2026-12-18 (e 0.9, mu 0.5, 30 degrees): with the slider that tested spring + dashpot
+against the limit, grain 0's tangential velocity was 13.48 m/s at dt, 12.80 at dt/4, 11.36 at
+dt/8, ... 9.99 at dt/64 (first order, 3.5 m/s off at the peers' dt); with slip decided on the
+spring alone (kernels._hertz, from 89832de) 13.48, 13.61, 13.62, 13.63, 13.63, 13.63: 0.15 m/s
+off at dt (--cap normal, the peers' limit: 0.08 m/s, to 13.59).
 """
 from __future__ import annotations
 

@@ -4,7 +4,9 @@ against the run time it costs, measured on this machine in one run.
 Knobs and measures:
 * time.safety (dt as a fraction of min(Rayleigh time, Hertz time / 5)):
   - binary Hertz collision at 1 m/s: errors of contact time and peak force (epsilon = 1) and of
-    the realised restitution (calibrated epsilon = 0.4) against theory;
+    the realised restitution (calibrated epsilon = 0.4) against theory; an oblique frictional
+    collision that slides, then sticks: its tangential rebound velocity against a run at
+    safety 0.2 / 64 (no closed form: where slip stops is the contact law's);
   - a small impact: crater radius, maximum depth, its time and the ejecta count against a
     reference run at safety / 8 of the finest setting.
 * neighbour.skin: no error (the list is exact at any skin), only cost: wall time of the impact.
@@ -112,8 +114,44 @@ def _deck_from_text(text, path: Path, sets=()):
     return load_deck_any(path, list(sets))
 
 
+OBLIQUE_REF_SAFETY = 0.2 / 64  # the oblique collision's reference run
+
+
+def oblique_tangential(safety: float, cap: str = "elastic") -> tuple[float, float, float]:
+    """Two 1 mm quartz grains closing at 2 m/s, 30 degrees off the line of centres, e 0.4, mu 0.5
+    (chi = (7/2) mu (1 + e) v_n / u_t = 4.2: the contact slides, then sticks, so the result
+    depends on where slip stops), dt from time_step: (grain 0's tangential velocity after, its
+    value before, wall seconds)."""
+    from ..deck import validate
+    from ..scene import make_simulation
+    from ..solver import time_step
+    deck = validate({"box": {"size": [0.02, 0.02, 0.02]},
+                     "particles": {"radius": 1e-3, "count": 2, "material": "q"},
+                     "materials": {"q": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
+                     "contact": {"restitution": 0.4, "friction": 0.5, "friction_cap": cap},
+                     "walls": {"enabled": False}, "gravity": {"g": 0.0}, "time": {"safety": safety}}, "verify")
+    r, v, a = 1e-3, 2.0, math.radians(30.0)
+    gap = 0.01 * r
+    pos = np.array([[0.01 - r - gap / 2, 0.01, 0.01], [0.01 + r + gap / 2, 0.01, 0.01]])
+    vrel = v * np.array([math.cos(a), math.sin(a), 0.0])
+    sim = make_simulation(deck, pos, np.array([r, r]), vel=np.array([0.5 * vrel, -0.5 * vrel]))
+    lim = time_step(deck, sim.tables, 0, r, v)
+    sim.set_dt(lim.dt)
+    sim.prime()
+    t0 = time.perf_counter()
+    sim.advance(int((2 * gap / v + 40 * lim.dt / safety * 0.2) / lim.dt) + 1)
+    while 2 * r - float(np.linalg.norm(np.diff(sim.by_id("pos"), axis=0))) > 0:
+        sim.advance(10)
+    return float(sim.by_id("vel")[0, 1]), 0.5 * vrel[1], time.perf_counter() - t0
+
+
+_OBLIQUE_REF = {}
+
+
 def binary_errors(safety: float) -> dict:
-    """Head-on Hertz collision of two 1 mm quartz grains at 1 m/s each, dt from time_step."""
+    """Head-on Hertz collision of two 1 mm quartz grains at 1 m/s each, dt from time_step; and an
+    oblique frictional one (oblique_tangential): its tangential velocity after against a run at
+    OBLIQUE_REF_SAFETY, relative to the change friction made."""
     from ..deck import validate
     from ..physics.contact import effective_modulus, hertz_contact_time, hertz_peak_force
     from ..scene import make_simulation
@@ -160,6 +198,12 @@ def binary_errors(safety: float) -> dict:
             out["steps_per_contact"] = tc / lim.dt
         else:
             out["restitution_error"] = abs(e_real / e - 1)
+    if "ref" not in _OBLIQUE_REF:
+        _OBLIQUE_REF["ref"] = oblique_tangential(OBLIQUE_REF_SAFETY)[:2]
+    ref, before = _OBLIQUE_REF["ref"]
+    vt, _, wall = oblique_tangential(safety)
+    out["wall"] += wall
+    out["oblique_tangential_error"] = abs(vt - ref) / abs(before - ref)
     return out
 
 
@@ -205,7 +249,8 @@ def run(outdir: Path, quick: bool = True, console=None) -> dict:
         say(f"verify: binary collision, safety {s}: {b}")
     report["knobs"]["time.safety (binary collision)"] = dict(default=default_safety, rows=rows,
                                                               errors=["contact_time_error", "peak_force_error",
-                                                                      "restitution_error"])
+                                                                      "restitution_error",
+                                                                      "oblique_tangential_error"])
     # 2. the bed: reference at the real modulus vs softened falls
     bed_rows = []
     beds = {}
