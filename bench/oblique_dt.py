@@ -27,30 +27,11 @@ DT = 1.7845e-7
 R = 1e-3
 
 
-def run(v, angle, mu, e, div, after=40, cap="elastic"):
+def run(v, angle, mu, e, div, cap="elastic"):
     """Grain 0's velocity and spin after the collision, dt = DT / div."""
-    from cratersim.deck import validate
-    from cratersim.scene import make_simulation
-    deck = validate({
-        "box": {"size": [0.02, 0.02, 0.02]},
-        "particles": {"radius": R, "count": 2, "material": "quartz"},
-        "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
-        "contact": {"restitution": e, "friction": mu, "friction_cap": cap},
-        "walls": {"enabled": False},
-        "gravity": {"g": 0.0},
-        "time": {"dt": DT},
-        "neighbour": {"skin": 0.3},
-    }, "bench")
-    a = np.radians(angle)
-    c = np.full(3, 0.01)
-    gap = 0.2 * R
-    pos = np.array([c - [R + gap / 2, 0, 0], c + [R + gap / 2, 0, 0]])
-    vrel = v * np.array([np.cos(a), np.sin(a), 0.0])  # grain 0 toward grain 1; centres along x
-    sim = make_simulation(deck, pos, np.full(2, R), vel=np.array([0.5 * vrel, -0.5 * vrel]))
-    sim.set_dt(DT / div)
-    sim.prime()
-    sim.advance(int(round(3 * gap / v / (DT / div))) + after * div)  # the approach, the contact, past it
-    return sim.by_id("vel")[0].copy(), sim.by_id("omg")[0].copy()
+    from cratersim.verify.workprecision import oblique_collision
+    o = oblique_collision(v, angle, e, mu, cap, dt=DT / div, r=R, gap=0.2 * R)
+    return o["vel"], o["omg"]
 
 
 def main(argv=None):
@@ -62,10 +43,9 @@ def main(argv=None):
     ap.add_argument("--cap", choices=("elastic", "normal"), default="elastic",
                     help="contact.friction_cap: Coulomb limit on the elastic or the total normal force")
     ap.add_argument("--divs", default="1,4,8,16,32,64")
-    ap.add_argument("--after", type=int, default=40, help="steps (of the peers' dt) run after the approach")
     args = ap.parse_args(argv)
     divs = [int(x) for x in args.divs.split(",")]
-    res = [(f, *run(args.v, args.angle, args.mu, args.e, f, args.after, args.cap)) for f in divs]
+    res = [(f, *run(args.v, args.angle, args.mu, args.e, f, args.cap)) for f in divs]
     ref = res[-1]
     print(f"two quartz grains at {args.v:g} m/s, {args.angle:g} degrees, e {args.e:g}, mu {args.mu:g}, cap {args.cap}; grain 0 after "
           f"the collision (its difference to the dt/{ref[0]} run)")

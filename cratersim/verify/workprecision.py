@@ -117,32 +117,49 @@ def _deck_from_text(text, path: Path, sets=()):
 OBLIQUE_REF_SAFETY = 0.2 / 64  # the oblique collision's reference run
 
 
+def oblique_collision(v: float, angle: float, e: float, mu: float, cap: str = "elastic", *, dt: float | None = None,
+                      safety: float = 0.2, r: float = 1e-3, gap: float = 1e-5) -> dict:
+    """Two quartz grains (radius r, E 9.4e10, nu 0.17) closing at v (m/s), `angle` degrees off
+    their line of centres (x), from `gap` apart, with restitution e, friction mu and the Coulomb
+    limit cap (contact.friction_cap); no gravity, no walls.  dt as given, else time_step's at
+    `safety`.  Runs until they have touched and separated; returns grain 0's velocity and spin
+    after, its velocity before, dt and the wall seconds of the run (bench/oblique_dt.py,
+    tests/physics/test_slider_dt.py, oblique_tangential)."""
+    from ..deck import validate
+    from ..scene import make_simulation
+    from ..solver import time_step
+    c = 10 * r
+    deck = validate({"box": {"size": [2 * c] * 3},
+                     "particles": {"radius": r, "count": 2, "material": "q"},
+                     "materials": {"q": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
+                     "contact": {"restitution": e, "friction": mu, "friction_cap": cap},
+                     "walls": {"enabled": False}, "gravity": {"g": 0.0}, "time": {"safety": safety}}, "verify")
+    a = math.radians(angle)
+    pos = np.array([[c - r - gap / 2, c, c], [c + r + gap / 2, c, c]])
+    vrel = v * np.array([math.cos(a), math.sin(a), 0.0])
+    vel = np.array([0.5 * vrel, -0.5 * vrel])
+    sim = make_simulation(deck, pos, np.array([r, r]), vel=vel)
+    sim.set_dt(dt if dt is not None else time_step(deck, sim.tables, 0, r, v).dt)
+    sim.prime()
+    t0 = time.perf_counter()
+    touched = False
+    for _ in range(1_000_000):
+        sim.advance(5)  # past the separation the grains fly free: the end state does not depend on it
+        ov = 2 * r - float(np.linalg.norm(np.diff(sim.by_id("pos"), axis=0)))
+        touched = touched or ov > 0
+        if touched and ov < 0:
+            break
+    return dict(vel=sim.by_id("vel")[0].copy(), omg=sim.by_id("omg")[0].copy(), vel_before=vel[0], dt=sim.dt,
+                wall=time.perf_counter() - t0)
+
+
 def oblique_tangential(safety: float, cap: str = "elastic") -> tuple[float, float, float]:
     """Two 1 mm quartz grains closing at 2 m/s, 30 degrees off the line of centres, e 0.4, mu 0.5
     (chi = (7/2) mu (1 + e) v_n / u_t = 4.2: the contact slides, then sticks, so the result
     depends on where slip stops), dt from time_step: (grain 0's tangential velocity after, its
     value before, wall seconds)."""
-    from ..deck import validate
-    from ..scene import make_simulation
-    from ..solver import time_step
-    deck = validate({"box": {"size": [0.02, 0.02, 0.02]},
-                     "particles": {"radius": 1e-3, "count": 2, "material": "q"},
-                     "materials": {"q": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
-                     "contact": {"restitution": 0.4, "friction": 0.5, "friction_cap": cap},
-                     "walls": {"enabled": False}, "gravity": {"g": 0.0}, "time": {"safety": safety}}, "verify")
-    r, v, a = 1e-3, 2.0, math.radians(30.0)
-    gap = 0.01 * r
-    pos = np.array([[0.01 - r - gap / 2, 0.01, 0.01], [0.01 + r + gap / 2, 0.01, 0.01]])
-    vrel = v * np.array([math.cos(a), math.sin(a), 0.0])
-    sim = make_simulation(deck, pos, np.array([r, r]), vel=np.array([0.5 * vrel, -0.5 * vrel]))
-    lim = time_step(deck, sim.tables, 0, r, v)
-    sim.set_dt(lim.dt)
-    sim.prime()
-    t0 = time.perf_counter()
-    sim.advance(int((2 * gap / v + 40 * lim.dt / safety * 0.2) / lim.dt) + 1)
-    while 2 * r - float(np.linalg.norm(np.diff(sim.by_id("pos"), axis=0))) > 0:
-        sim.advance(10)
-    return float(sim.by_id("vel")[0, 1]), 0.5 * vrel[1], time.perf_counter() - t0
+    o = oblique_collision(2.0, 30.0, 0.4, 0.5, cap, safety=safety)
+    return float(o["vel"][1]), float(o["vel_before"][1]), o["wall"]
 
 
 _OBLIQUE_REF = {}

@@ -7,36 +7,17 @@ steps a contact it must agree with 416 steps a contact to 3 % and 0.5 % of its c
 friction caps.  A slider that tests spring + dashpot against the limit (and resets the spring to
 hold it) stops slip at a dt-dependent moment: 37 % and 30 % off at these step counts.
 """
-import numpy as np
 import pytest
 
-from cratersim.deck import validate
-from cratersim.scene import make_simulation
+from cratersim.verify.workprecision import oblique_collision
 
 R = 1e-3
 DT = 1.7845e-7  # 13 steps in this contact (the peers' dt)
 
 
 def _after(div, cap, v=78.0, angle=30.0):
-    deck = validate({
-        "box": {"size": [0.02, 0.02, 0.02]},
-        "particles": {"radius": R, "count": 2, "material": "quartz"},
-        "materials": {"quartz": {"density": 2650.0, "youngs_modulus": 9.4e10, "poisson_ratio": 0.17}},
-        "contact": {"restitution": 0.9, "friction": 0.5, "friction_cap": cap},
-        "walls": {"enabled": False},
-        "gravity": {"g": 0.0},
-        "time": {"dt": DT},
-    })
-    a = np.radians(angle)
-    c = np.full(3, 0.01)
-    gap = 0.2 * R
-    pos = np.array([c - [R + gap / 2, 0, 0], c + [R + gap / 2, 0, 0]])
-    vrel = v * np.array([np.cos(a), np.sin(a), 0.0])
-    sim = make_simulation(deck, pos, np.full(2, R), vel=np.array([0.5 * vrel, -0.5 * vrel]))
-    sim.set_dt(DT / div)
-    sim.prime()
-    sim.advance(int(round(3 * gap / v / (DT / div))) + 40 * div)
-    return sim.by_id("vel")[0, 1], 0.5 * v * np.sin(a)
+    o = oblique_collision(v, angle, 0.9, 0.5, cap, dt=DT / div, r=R, gap=0.2 * R)
+    return o["vel"][1], o["vel_before"][1]
 
 
 @pytest.mark.parametrize("cap", ["elastic", "normal"])
