@@ -55,9 +55,11 @@ def read_lammps_data(path):
     return dict(id=a[:, 0].astype(np.int64) - 1, radius=0.5 * a[:, 2], density=a[:, 3], pos=a[:, 4:7], box=box)
 
 
-def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim", friction_cap=None):
+def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim", friction_cap=None,
+              skin=0.3):
     """The peers' bed constants; friction_cap: contact.friction_cap ("normal": the peers' Coulomb
-    limit), None: the deck's default (and a tree from before the key, for ab_inproc.py)."""
+    limit), None: the deck's default (and a tree from before the key, for ab_inproc.py); skin:
+    neighbour.skin (0.3: the peers' 0.3 mm)."""
     validate = importlib.import_module(package + ".deck").validate
     mu = 0.5 if friction else 0.0
     contact = {"restitution": 0.4, "friction": mu}
@@ -71,7 +73,7 @@ def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package=
         "walls": {"restitution": 0.4, "friction": mu, "enabled": walls},
         "gravity": {"g": 9.8 if gravity else 0.0},
         "time": {"dt": dt},
-        "neighbour": {"skin": 0.3},
+        "neighbour": {"skin": skin},
     }, "bench")
 
 

@@ -164,11 +164,11 @@ def tiled(bed, args) -> int:
     return 0
 
 
-def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP):
+def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP, skin=0.3):
     """The peers' impact.in: a 3 mm aluminium projectile (E 7e10, nu 0.33, rho 2700) at vimp
     straight down onto the box centre, its centre R + Rp + 0.2 mm above the top grain centre
     (restitution and friction: every contact's, walls' too; impact.in's 0.4 and 0.5; cap:
-    contact.friction_cap)."""
+    contact.friction_cap; skin: neighbour.skin, the peers' 0.3 mm)."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
     from cratersim.solver import build_tables
@@ -184,7 +184,7 @@ def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP):
         "walls": {"restitution": restitution, "friction": friction},
         "gravity": {"g": 9.8},
         "time": {"dt": 1.7845e-7},
-        "neighbour": {"skin": 0.3},
+        "neighbour": {"skin": skin},
     }, "bench")
     tables = build_tables(deck, ["quartz", "projectile"])
     top = float(pos[:, 2].max())
