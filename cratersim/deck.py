@@ -97,6 +97,8 @@ class Time(_M):
 
 class Neighbour(_M):
     skin: float = Field(0.3, gt=0, le=2, description="Verlet skin as a fraction of the largest grain radius (-)")
+    adaptive: bool = Field(True, description="list builds shrink the skin to a sixth while lists last long "
+                                             "(200 steps) and grow it back when they do not (40); off under MPI")
 
 
 class Output(_M):

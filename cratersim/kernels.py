@@ -31,9 +31,10 @@ Conventions
 Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
 6 flags: & 1 MPI ghosts and external rebuild control (rebuild only when ip[8] is set),
 & 2 one thread (the pair pass runs its rows in order, no cross slots), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
-after LIST_FULL / CAND_FULL.
+after LIST_FULL / CAND_FULL, 10 the cells' slowest axis, 11 steps since the last list build (counter).
 Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
-7..9 box lengths, 10 max overlap fraction, 11 max displacement since build (updated).
+7..9 box lengths, 10 max overlap fraction, 11 the grains' one material + 1 (or 0), 12 the
+deck's skin (the largest the adaptive skin takes; 0: the skin stays fp_[2], see SKIN_*).
 """
 from __future__ import annotations
 
@@ -1464,6 +1465,21 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
 # ----------------------------------------------------------------------------------------
 # integration
 
+# The adaptive skin (neighbour.adaptive): at a list build that comes SKIN_LONG steps or more
+# after the last one the skin shrinks by SKIN_STEP (down to SKIN_MIN of the deck's skin, fp_[12]);
+# one that comes under SKIN_SHORT steps after it grows it by 1 / SKIN_STEP (up to the deck's).
+# A list that has lasted SKIN_LONG steps is rebuilt then, to shrink.  A smaller skin lists
+# fewer pairs (the pair pass walks them all) and needs builds more often (each costs about two
+# steps): on the settled 25k bed skin 0.05 R ran 1.05-1.10x skin 0.3 R, on the 300 m/s impact
+# (a build every 10 steps at 0.3 R) 0.15 R ran 0.87-0.90x (bench/skin.py, 2026-12-18).  The
+# choice counts steps, never time, so results do not depend on the machine or the threads.
+# Off under MPI (ip[6] & 1: the engine decides when lists are built).
+SKIN_LONG = 200
+SKIN_SHORT = 40
+SKIN_STEP = 0.7
+SKIN_MIN = 1.0 / 6.0
+
+
 KICK_DRIFT = 0   # integrate(): the opening half kick and the drift
 KICK_KICK_DRIFT = 1  # the closing half kick of a step, then the next step's kick and drift
 KICK = 2         # the closing half kick alone
@@ -1628,7 +1644,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             status = BAD_VALUE
             break
         # ip[6] & 1: the caller (the MPI engine) decides when lists are rebuilt
-        need = priming or ip[8] != 0 or ((ip[6] & 1) == 0 and mdisp > half_skin2)
+        moved = (ip[6] & 1) == 0 and mdisp > half_skin2
         for b in range(nb):
             if (ip[6] & 1) != 0:
                 break
@@ -1636,7 +1652,19 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             for d in range(3):
                 dd += (bpos[b, d] - bxref[b, d]) ** 2
             if dd > half_skin2:
-                need = True
+                moved = True
+        # the adaptive skin (SKIN_*): chosen before the build, which then forces itself (ip[8])
+        # so that a build stopped for capacity and resumed builds with the same skin
+        smax = fp_[12]
+        if smax > 0.0 and (ip[6] & 1) == 0 and not priming and ip[8] == 0:
+            if ip[11] >= SKIN_LONG and fp_[2] > SKIN_MIN * smax * 1.0000001:
+                fp_[2] = max(SKIN_MIN * smax, SKIN_STEP * fp_[2])
+                ip[8] = 1
+            elif moved and ip[11] < SKIN_SHORT and fp_[2] < smax:
+                fp_[2] = min(smax, fp_[2] / SKIN_STEP)
+                ip[8] = 1
+            half_skin2 = (0.5 * fp_[2]) ** 2
+        need = priming or ip[8] != 0 or moved
         if need:
             st = rebuild_(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_,
                           pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
@@ -1648,6 +1676,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
                 status = st
                 break
             ip[8] = 0
+            ip[11] = 0
             for i in range(pos.shape[0]):
                 disp2[i] = 0.0
             for b in range(nb):
@@ -1706,6 +1735,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             fp_[0] = dt
             break
         done += 1
+        ip[11] += 1
         # stability guard: overlap beyond the limit (m: the largest over all contacts), or a
         # non-finite value
         bad = False

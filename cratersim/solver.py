@@ -163,8 +163,8 @@ class Simulation:
         nz = max(1, int(grid_top // cell_size))
         self.grid = (nx, ny, nz)
         self.state = State(n, nb, tangent, nx * ny * nz)
-        self.fp = np.zeros(12)
-        self.ip = np.zeros(11, np.int64)
+        self.fp = np.zeros(13)
+        self.ip = np.zeros(12, np.int64)
         self.ip[10] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
         self.fp[1] = deck.gravity.g
         self.fp[3] = max(L[0] / nx, L[1] / ny, grid_top / nz)
@@ -193,9 +193,14 @@ class Simulation:
         self.dt = float(dt)
         self.fp[0] = self.dt
 
-    def set_skin(self, skin_abs: float):
+    def set_skin(self, skin_abs: float, adaptive: bool | None = None):
+        """The Verlet skin (m); adaptive (default: the deck's neighbour.adaptive): the list
+        builds may shrink it to a sixth and grow it back (kernels.SKIN_*)."""
+        if adaptive is None:
+            adaptive = self.deck.neighbour.adaptive
         self.skin_abs = skin_abs
         self.fp[2] = skin_abs
+        self.fp[12] = skin_abs if adaptive else 0.0
         self.ip[8] = 1  # lists (and wall slots) built for another skin: build them anew next step
 
     def set_tables(self, tables: Tables):

@@ -233,6 +233,11 @@ def _load_state(g, deck):
         # written before the cells' slowest axis was chosen (ip[10], kernels.cell_axes): y, the
         # order its grains and lists are sorted in
         sim.ip = np.concatenate([sim.ip, np.ones(11 - sim.ip.shape[0], np.int64)])
+    if sim.ip.shape[0] < 12:
+        # written before the adaptive skin (ip[11] steps since the last build, fp[12] the
+        # deck's skin): its skin stays as it was
+        sim.ip = np.concatenate([sim.ip, np.zeros(12 - sim.ip.shape[0], np.int64)])
+        sim.fp = np.concatenate([sim.fp, np.zeros(13 - sim.fp.shape[0])])
     sim.grid = tuple(int(x) for x in sim.ip[0:3])
     sim.info = np.zeros(2)
     npair = int(g["nj"].shape[0])

@@ -60,16 +60,18 @@ def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bi
     from cratersim.io.files import load_state, save_state
     from physics_scenes import walled_column
     sim = _scene()
+    sim.fp[12] = 0.0                                   # as then: a fixed skin
     assert int(sim.ip[10]) == 1                        # a cube: y stays
     with h5py.File(tmp_path / "s.h5", "w") as f:
         g = f.create_group("state")
         save_state(g, sim)
-        ip = g["ip"][...]
-        del g["ip"]
+        ip, fp = g["ip"][...], g["fp"][...]
+        del g["ip"], g["fp"]
         g["ip"] = ip[:10]                              # the layout written before ip[10]
+        g["fp"] = fp[:12]
     with h5py.File(tmp_path / "s.h5", "r") as f:
         back = load_state(f["state"], sim.deck)
-    assert back.ip.shape[0] == 11 and int(back.ip[10]) == 1
+    assert back.ip.shape[0] == 12 and int(back.ip[10]) == 1
     sim.advance(150)
     back.advance(150)
     for name in ("pos", "vel", "omg"):
