@@ -56,15 +56,18 @@ def read_lammps_data(path):
 
 
 def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim", friction_cap=None,
-              skin=0.3):
+              skin=0.3, adaptive=None):
     """The peers' bed constants; friction_cap: contact.friction_cap ("normal": the peers' Coulomb
     limit), None: the deck's default (and a tree from before the key, for ab_inproc.py); skin:
-    neighbour.skin (0.3: the peers' 0.3 mm)."""
+    neighbour.skin (0.3: the peers' 0.3 mm); adaptive: neighbour.adaptive (None: the default)."""
     validate = importlib.import_module(package + ".deck").validate
     mu = 0.5 if friction else 0.0
     contact = {"restitution": 0.4, "friction": mu}
     if friction_cap is not None:
         contact["friction_cap"] = friction_cap
+    neighbour = {"skin": skin}
+    if adaptive is not None:
+        neighbour["adaptive"] = adaptive
     return validate({
         "box": {"size": list(L)},
         "particles": {"radius": 1e-3, "count": 1, "material": "quartz"},
@@ -73,7 +76,7 @@ def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package=
         "walls": {"restitution": 0.4, "friction": mu, "enabled": walls},
         "gravity": {"g": 9.8 if gravity else 0.0},
         "time": {"dt": dt},
-        "neighbour": {"skin": skin},
+        "neighbour": neighbour,
     }, "bench")
 
 

@@ -6,7 +6,9 @@ e 0.4, mu 0.5, walls, g, dt = 0.2 Rayleigh time), LAMMPS case lmp_stiff (lammps_
 pair_style granular, Hertz, Mindlin tangential, damping tuned to LIGGGHTS' e = 0.4, on
 bed_stiff.data after 200 untimed steps); cratersim loads the same grains from bed_stiff.data
 (same materials, epsilon, mu, walls, dt, skin 0.3 mm, and the peers' Coulomb limit: mu times
-the total normal force, `contact.friction_cap = "normal"`) on 1 and 2 threads.  All are timed over
+the total normal force, `contact.friction_cap = "normal"`) on 1 and 2 threads.  cratersim runs
+with its default adaptive skin (neighbour.adaptive: the settled bed's lists shrink it to a sixth,
+the impact keeps 0.3 mm); the peers keep theirs fixed.  All are timed over
 the same number of steps, `--repeat` times alternately; medians and the ratios are printed with
 each peer's CPU use.  A peer that is not installed is skipped (`apt-get install liggghts lammps
 openmpi-bin`); --tile and --impact run LIGGGHTS only (the peers have no LAMMPS deck for them).
@@ -164,11 +166,11 @@ def tiled(bed, args) -> int:
     return 0
 
 
-def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP, skin=0.3):
+def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP, skin=0.3, adaptive=True):
     """The peers' impact.in: a 3 mm aluminium projectile (E 7e10, nu 0.33, rho 2700) at vimp
     straight down onto the box centre, its centre R + Rp + 0.2 mm above the top grain centre
     (restitution and friction: every contact's, walls' too; impact.in's 0.4 and 0.5; cap:
-    contact.friction_cap; skin: neighbour.skin, the peers' 0.3 mm)."""
+    contact.friction_cap; skin, adaptive: neighbour.skin (the peers' 0.3 mm) and .adaptive)."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
     from cratersim.solver import build_tables
@@ -184,7 +186,7 @@ def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP, skin=0
         "walls": {"restitution": restitution, "friction": friction},
         "gravity": {"g": 9.8},
         "time": {"dt": 1.7845e-7},
-        "neighbour": {"skin": skin},
+        "neighbour": {"skin": skin, "adaptive": adaptive},
     }, "bench")
     tables = build_tables(deck, ["quartz", "projectile"])
     top = float(pos[:, 2].max())
