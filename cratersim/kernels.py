@@ -1469,8 +1469,8 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
 # after the last one the skin shrinks by SKIN_STEP (down to SKIN_MIN of the deck's skin, fp_[12]);
 # one that comes under SKIN_SHORT steps after it grows it by 1 / SKIN_STEP (up to the deck's).
 # A list that has lasted SKIN_LONG steps is rebuilt then, to shrink.  A smaller skin lists
-# fewer pairs (the pair pass walks them all) and needs builds more often (each costs about two
-# steps): on the settled 25k bed skin 0.05 R ran 1.05-1.10x skin 0.3 R, on the 300 m/s impact
+# fewer pairs (the pair pass walks them all) and needs builds more often (on the impact a build
+# came out at about two steps' time, from its rates at 0.15 and 0.3 R): on the settled 25k bed skin 0.05 R ran 1.05-1.10x skin 0.3 R, on the 300 m/s impact
 # (a build every 10 steps at 0.3 R) 0.15 R ran 0.87-0.90x (bench/skin.py, 2026-12-18).  The
 # choice counts steps, never time, so results do not depend on the machine or the threads.
 # Off under MPI (ip[6] & 1: the engine decides when lists are built).
@@ -1657,7 +1657,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         # so that a build stopped for capacity and resumed builds with the same skin
         smax = fp_[12]
         if smax > 0.0 and (ip[6] & 1) == 0 and not priming and ip[8] == 0:
-            if ip[11] >= SKIN_LONG and fp_[2] > SKIN_MIN * smax * 1.0000001:
+            if ip[11] >= SKIN_LONG and fp_[2] > SKIN_MIN * smax:  # (the shrink lands on it exactly)
                 fp_[2] = max(SKIN_MIN * smax, SKIN_STEP * fp_[2])
                 ip[8] = 1
             elif moved and ip[11] < SKIN_SHORT and fp_[2] < smax:

@@ -149,6 +149,8 @@ def oblique_collision(v: float, angle: float, e: float, mu: float, cap: str = "e
         touched = touched or ov > 0
         if touched and ov < 0:
             break
+    else:
+        raise RuntimeError(f"oblique_collision: the grains did not {'separate' if touched else 'meet'}")
     return dict(vel=sim.by_id("vel")[0].copy(), omg=sim.by_id("omg")[0].copy(), vel_before=vel[0], dt=sim.dt,
                 wall=time.perf_counter() - t0)
 
