@@ -63,6 +63,20 @@ if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 
+def _without_nrt() -> dict:
+    """numba's _nrt=False, where this numba has it: no reference counting of the arrays in a
+    function that allocates none (advance: every call it makes could fail, for numba, and each
+    failure path released its ~80 arrays, 555 NRT_decref calls in its code; without them, and
+    with _max_of and _kick_bodies made pointers at the same time, its compile 5.0 -> 3.6 s).
+    The contact kernels have it too (_pair_block: 5-7 % of a step).  A kernel that allocates
+    (an array copy, a parallel reduction) fails to compile with it ("NRT required but not
+    enabled"), and so does one that calls such a kernel: these keep it (_balance and
+    pair_forces, integrate).  The callers hold every array for the call, so none is freed
+    under a kernel without it."""
+    from numba.core.cpu import CPUTargetOptions
+    return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
+
+
 @intrinsic
 def _cycles(typingctx):
     """The CPU's cycle counter (llvm.readcyclecounter: rdtsc on x86, 0 where a target has
@@ -903,7 +917,7 @@ def _one_material(G, one, est, ktr, alph, mu):
             G[29 * BST + q] = mu[a, a]
 
 
-@njit(**JITF, no_cpython_wrapper=True)
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
     """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
     # two loops, each with its own constant: a branch on `one` inside the one loop made the
@@ -990,7 +1004,7 @@ def _batch(m, G, O, dt, tangent):
         O[13 * BST + q] = hz
 
 
-@njit(**JITF, no_cpython_wrapper=True)
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _xflush(m, G, O, E, xc, dt, tangent):
     """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots, the new
     history too (columns 11-13: the pair's row block reads hist meanwhile; pair_forces copies
@@ -1002,7 +1016,7 @@ def _xflush(m, G, O, E, xc, dt, tangent):
             xc[s, c] = O[c * BST + q]
 
 
-@njit(**JITF, no_cpython_wrapper=True)
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr, alph, mu, dt,
                 tangent, one):
     """The cross pairs of slots s0..s1-1 (their j in this row block, their row i in an earlier
@@ -1136,8 +1150,111 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
     return cur
 
 
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
+def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own,
+                nstart, nj, hist, trs, xk, xr, xc, colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts,
+                direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
+    """One row block of the pair pass (pair_forces): rows lo..hi-1, with the block's batch buffers
+    G, O, E and its sums R (= bsum[blk]).  pair_forces runs the blocks in its parallel loop and
+    calls this as a function pointer.  Apart from it, this code is compiled without reference
+    counting (_without_nrt; in numba's outlined parallel loop it had NRT_incref/decref, and so
+    had _lanes, _cross_eval and _wall_slots, called from it), and numba's parallel passes do not
+    run over it.  Measured 2026-12-18 (bench/ab_inproc.py against 3f633ad, both orders, the 25k
+    bed): with the reference counting off here and in the kernels it calls 1.073 and 1/0.930 on
+    one thread, 1.062 and 1/0.952 on two, the same results to the bit; the split alone, with
+    reference counting, 0.87 (so do not give this function NRT back).  The compile of the pair
+    pass (this, pair_forces and what they call, one process): 12.8 s before, 7.2 + 4.9 s after."""
+    R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
+    _one_material(G, one, est, ktr, alph, mu)
+    if not direct:
+        # the cross pairs into this block's columns (rows of earlier blocks) into their slots
+        _cross_eval_(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
+                    alph, mu, dt, tangent, one)
+    for j in range(lo, hi):
+        fx = 0.0
+        fy = 0.0
+        fz = 0.0
+        tx = 0.0
+        ty = 0.0
+        tz = 0.0
+        if not direct:
+            for q in range(trs[j], trs[j + 1]):
+                uq = np.uint64(q)
+                if xc[uq, 10] >= 0.0:
+                    fx -= xc[uq, 0]
+                    fy -= xc[uq, 1]
+                    fz -= xc[uq, 2]
+                    if tangent:
+                        tx += xc[uq, 7] * xc[uq, 3]
+                        ty += xc[uq, 7] * xc[uq, 4]
+                        tz += xc[uq, 7] * xc[uq, 5]
+        colf[j, 0] = fx
+        colf[j, 1] = fy
+        colf[j, 2] = fz
+        if tangent:
+            colt[j, 0] = tx
+            colt[j, 1] = ty
+            colt[j, 2] = tz
+    for c in range(9):
+        R[c] = 0.0
+    # indices loaded from memory are made unsigned: numba wraps every signed index (a
+    # negative one counts from the end), an unsigned one goes straight to the address
+    # (measured: ~8 % of a step)
+    nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see _cross_eval)
+    cur = lo  # the first row without its total
+    for i in range(lo, hi):
+        ui = np.uint64(i)
+        xi = pos[ui, 0]
+        yi = pos[ui, 1]
+        zi = pos[ui, 2]
+        ri = rad[ui]
+        for k in range(nstart[ui], nstart[ui + 1]):
+            # every pair is written to lane nl, which the next one overwrites if the pair
+            # does not touch (no branch: whether a listed pair touches is a coin flip for
+            # the CPU, measured: 0.7 of 1.8 ms in the walk).  A cross pair (j in a later
+            # block) is evaluated here too, for the row's sum (tag -1: its column and
+            # history are its column block's, which evaluates it from the same inputs)
+            uk = np.uint64(k)
+            j = nj[uk]
+            uj = np.uint64(j)
+            dx = pos[uj, 0] - xi
+            dy = pos[uj, 1] - yi
+            dz = pos[uj, 2] - zi
+            rs = ri + rad[uj]
+            ul = np.uint64(nl)
+            _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
+            if tangent:
+                if j < hi:
+                    _take_history(G, ul, hist, uk)
+                else:
+                    _peek_history(G, ul, hist, uk)
+            nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
+            if nl == BATCH:
+                _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
+                cur = _flush(nl, cur, i, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
+                             tangent, ghosts)
+                nl = np.int64(0)
+    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
+    _flush(nl, cur, hi, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
+    # the rows' forces are complete: their wall contacts (the slots of grains lo..hi-1, in
+    # grain order), then the block's largest overlap
+    if ip[5] != 0:
+        nw = wnum[0]
+        _wall_slots_(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
+                    frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw,
+                    ktrw, alphw, muw, dt, tangent)
+    mb = 0.0
+    for i in range(lo, hi):
+        mb = max(mb, ovl[np.uint64(i)])
+    R[9] = mb
+    R[11] = float(_cycles())
+    if not direct:
+        R[12] += R[11] - R[10]  # the block's time and steps since the last balance
+        R[13] += 1.0
+
+
 @njit(parallel=True, **JITF)
-def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs,
+def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs,
                 xk, xr, xc,
                 colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
                 one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
@@ -1168,106 +1285,22 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     stability guard's input.  (A max reduction over the rows in the parallel loop would not
     do: Numba 0.68's parfor pass fails on it in this loop nest.)  Fusing the walls and the
     maximum here took two parallel regions, and their barriers, off every step.
-    _cross_eval_ and _wall_slots_ are those kernels, passed as function pointers (as advance
-    takes its kernels: precompile), so that this function's compile does not optimise and
-    generate their code once more: 14.5 -> 7.7 s (and 3.1 + 2.2 s for them, one in each of the
-    cold start's processes), the same results to the bit, the same speed (called once a block).
+    _pair_block_, _cross_eval_ and _wall_slots_ are those kernels, passed as function pointers
+    (as advance takes its kernels: precompile), so that this function's compile does not
+    optimise and generate their code once more (_cross_eval and _wall_slots linked in: 14.5 s
+    for this compile instead of 7.7), called once a block.  A row block's work is _pair_block;
+    this function is the parallel loop over the blocks and what follows it (the largest
+    overlap, the cross pairs' histories, the balance of the blocks: _balance allocates, so this
+    one keeps numba's reference counting).
     """
     n = pos.shape[0]
     nb = 1 if direct else bsum.shape[0]  # the state's row blocks (nblocks)
     for blk in prange(nb):
         lo, hi = (0, n) if direct else _block_rows(bsum, n, blk)
-        G = batg[blk]
-        O = bato[blk]
-        E = bent[blk]
-        R = bsum[blk]
-        R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
-        _one_material(G, one, est, ktr, alph, mu)
-        if not direct:
-            # the cross pairs into this block's columns (rows of earlier blocks) into their slots
-            _cross_eval_(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
-                        alph, mu, dt, tangent, one)
-        for j in range(lo, hi):
-            fx = 0.0
-            fy = 0.0
-            fz = 0.0
-            tx = 0.0
-            ty = 0.0
-            tz = 0.0
-            if not direct:
-                for q in range(trs[j], trs[j + 1]):
-                    uq = np.uint64(q)
-                    if xc[uq, 10] >= 0.0:
-                        fx -= xc[uq, 0]
-                        fy -= xc[uq, 1]
-                        fz -= xc[uq, 2]
-                        if tangent:
-                            tx += xc[uq, 7] * xc[uq, 3]
-                            ty += xc[uq, 7] * xc[uq, 4]
-                            tz += xc[uq, 7] * xc[uq, 5]
-            colf[j, 0] = fx
-            colf[j, 1] = fy
-            colf[j, 2] = fz
-            if tangent:
-                colt[j, 0] = tx
-                colt[j, 1] = ty
-                colt[j, 2] = tz
-        for c in range(9):
-            R[c] = 0.0
-        # indices loaded from memory are made unsigned: numba wraps every signed index (a
-        # negative one counts from the end), an unsigned one goes straight to the address
-        # (measured: ~8 % of a step)
-        nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see _cross_eval)
-        cur = lo  # the first row without its total
-        for i in range(lo, hi):
-            ui = np.uint64(i)
-            xi = pos[ui, 0]
-            yi = pos[ui, 1]
-            zi = pos[ui, 2]
-            ri = rad[ui]
-            for k in range(nstart[ui], nstart[ui + 1]):
-                # every pair is written to lane nl, which the next one overwrites if the pair
-                # does not touch (no branch: whether a listed pair touches is a coin flip for
-                # the CPU, measured: 0.7 of 1.8 ms in the walk).  A cross pair (j in a later
-                # block) is evaluated here too, for the row's sum (tag -1: its column and
-                # history are its column block's, which evaluates it from the same inputs)
-                uk = np.uint64(k)
-                j = nj[uk]
-                uj = np.uint64(j)
-                dx = pos[uj, 0] - xi
-                dy = pos[uj, 1] - yi
-                dz = pos[uj, 2] - zi
-                rs = ri + rad[uj]
-                ul = np.uint64(nl)
-                _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
-                if tangent:
-                    if j < hi:
-                        _take_history(G, ul, hist, uk)
-                    else:
-                        _peek_history(G, ul, hist, uk)
-                nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
-                if nl == BATCH:
-                    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-                    cur = _flush(nl, cur, i, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
-                                 tangent, ghosts)
-                    nl = np.int64(0)
-        _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-        _flush(nl, cur, hi, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
-        # the rows' forces are complete: their wall contacts (the slots of grains lo..hi-1, in
-        # grain order), then the block's largest overlap
-        if ip[5] != 0:
-            nw = wnum[0]
-            _wall_slots_(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
-                        frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[5], fp_[7], fp_[8], fp_[9], estw,
-                        ktrw, alphw, muw, dt, tangent)
-        mb = 0.0
-        for i in range(lo, hi):
-            mb = max(mb, ovl[np.uint64(i)])
-        R[9] = mb
-        R[11] = float(_cycles())
-        if not direct:
-            R[12] += R[11] - R[10]  # the block's time and steps since the last balance
-            R[13] += 1.0
+        _pair_block_(_cross_eval_, _wall_slots_, lo, hi, batg[blk], bato[blk], bent[blk], bsum[blk], pos, vel, omg, dv,
+                     dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, xk, xr, xc, colf, colt, acc, ovl, est, ktr,
+                     alph, mu, dt, tangent, g, ghosts, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw,
+                     alphw, muw)
     m = 0.0
     for blk in range(nb):
         m = max(m, bsum[blk, 9])
@@ -1287,7 +1320,7 @@ def pair_forces(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad
     return m
 
 
-@njit(**JITF, no_cpython_wrapper=True)
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, mask,
                 Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, tangent):
     """Grain-wall contacts of the wall slots lo..hi-1 (called by pair_forces for each row block's
@@ -1385,7 +1418,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                 tdw[s, 2] += tz_
 
 
-@njit(**JITF)
+@njit(**_without_nrt(), **JITF)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance)."""
@@ -1555,11 +1588,11 @@ def _max_of(a):
 
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
-BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies", "_cross_eval",
+BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies", "_pair_block", "_cross_eval",
               "_wall_slots", "scan_pairs", "_copy_rows", "_permute_vec", "_permute_sca", "_permute_int",
               "_transfer_history")
 POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "pair_forces": "float64",
-                   "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none", "_cross_eval": "none",
+                   "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none", "_pair_block": "none", "_cross_eval": "none",
                    "_wall_slots": "none", "scan_pairs": "none", "_copy_rows": "none", "_permute_vec": "none",
                    "_permute_sca": "none", "_permute_int": "none", "_transfer_history": "none"}
 
@@ -1569,18 +1602,9 @@ def pointer_kernels() -> tuple:
     return tuple(globals()[name] for name in BY_POINTER)
 
 
-def _without_nrt() -> dict:
-    """numba's _nrt=False, where this numba has it: no reference counting of the arrays in a
-    function that allocates none (advance: every call it makes could fail, for numba, and each
-    failure path released its ~80 arrays, 555 NRT_decref calls in its code; without them, and
-    with _max_of and _kick_bodies made pointers at the same time, its compile 5.0 -> 3.6 s)."""
-    from numba.core.cpu import CPUTargetOptions
-    return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
-
-
 @njit(**_without_nrt(), **JIT)
 def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _max_of_,
-            _kick_bodies_, _cross_eval_, _wall_slots_, scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_,
+            _kick_bodies_, _pair_block_, _cross_eval_, _wall_slots_, scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_,
             _permute_int_, _transfer_history_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
@@ -1694,7 +1718,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         # (the pair pass does the cross pairs and the wall contacts too, each block those of its
         # grains, and returns the largest overlap: three parallel regions and their barriers
         # less per step)
-        m = pair_forces_(_cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj,
+        m = pair_forces_(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj,
                          hist, trs, xk, xr, xc, colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf,
                          tangent, g, (ip[6] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
         if nb > 0:
@@ -1795,7 +1819,7 @@ def first_nonfinite(pos, vel):
     return int(idx[0]) if len(idx) else -1
 
 
-@njit(**JIT)
+@njit(**_without_nrt(), **JIT)
 def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw, ktrw, fp_, ip,
                    bpos, brad, bmat, bstart, bcand, bhist):
     """Elastic energy: normal (Hertz, all contacts), tangential springs of grain pairs and bodies,

@@ -25,6 +25,7 @@ import os
 import pickle
 import subprocess
 import sys
+import time
 import warnings
 
 # scalar arguments of the kernels compiled here, by parameter name
@@ -33,7 +34,7 @@ _SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "bo
             "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64", "fill": "boolean",
             "n": "int64"}
 # a row block's batch buffers (pair_forces passes its block's G = batg[blk], ...)
-_BLOCK = {"G": "batg", "O": "bato", "E": "bent"}
+_BLOCK = {"G": "batg", "O": "bato", "E": "bent", "R": "bsum"}
 # parameters of the list build's kernels typed as one of advance's arrays: (kernel, parameter)
 # -> that array, or the list build's own arrays (numba type names)
 _AS = {("scan_pairs", "out"): "nj", ("_copy_rows", "scr"): "trk", ("_permute_vec", "a"): "pos",
@@ -54,7 +55,7 @@ _LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1)
 # 19.0-20.9 s before the last two changes, in runs on the same host that hour)
 HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
                   "_permute_int", "_transfer_history", "rebuild")
-MAIN_KERNELS = ("_cross_eval", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows")
+MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows")
 
 
 def _signature(fn, arrays: dict):
@@ -102,12 +103,20 @@ def _quiet():
         yield
 
 
-def _compile(names, arrays):
+def _compile(names, arrays, role="main"):
+    """Compile kernels.<name> for each of names.  CRATERSIM_PRECOMPILE_LOG=<file>: each
+    compile's seconds and when it ended (time.time()) are appended to the file, a line each
+    (role, kernel, seconds, end), for the balance of the two processes."""
     from . import kernels as K
+    log = os.environ.get("CRATERSIM_PRECOMPILE_LOG")
     for name in names:
         fn = getattr(K, name)
+        t0 = time.perf_counter()
         with _quiet():
             fn.compile(_advance_signature(arrays) if name == "advance" else _signature(fn, arrays))
+        if log:
+            with open(log, "a") as f:
+                f.write(f"{role} {name} {time.perf_counter() - t0:.2f} {time.time():.2f}\n")
 
 
 def _array_names() -> list:
@@ -285,7 +294,7 @@ def warm_start(args) -> bool:
 
 def _child():
     tiny = pickle.loads(sys.stdin.buffer.read())
-    _compile(HELPER_KERNELS, tiny)
+    _compile(HELPER_KERNELS, tiny, "helper")
 
 
 if __name__ == "__main__":
