@@ -34,6 +34,7 @@ sim = build(read_lammps_data(DEFAULT_BED), TILE)
 sim.advance(50)
 s, t, fp, ip = sim.state, sim.tables, sim.fp, sim.ip
 pair_forces = precompile.bound_kernel("pair_forces", sim._args(s))  # its cross-pair and wall kernels bound
+integrate = precompile.python_kernel("integrate")  # (a copy with a Python wrapper: the kernel has none)
 for thr in (1, 2):
     numba.set_num_threads(thr)
     ip[6] = 2 if thr == 1 else 0
@@ -54,10 +55,10 @@ for thr in (1, 2):
     def pairs_only():
         pairs(False)
     def kd():
-        K.integrate(K.KICK_DRIFT, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
+        integrate(K.KICK_DRIFT, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
                     True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
     def kk():
-        K.integrate(K.KICK, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
+        integrate(K.KICK, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
                     True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)

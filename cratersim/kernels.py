@@ -1253,7 +1253,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
         R[13] += 1.0
 
 
-@njit(parallel=True, **JITF)
+@njit(parallel=True, **JITF, no_cpython_wrapper=True)
 def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs,
                 xk, xr, xc,
                 colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
@@ -1418,7 +1418,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                 tdw[s, 2] += tz_
 
 
-@njit(**_without_nrt(), **JITF)
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance)."""
@@ -1518,7 +1518,7 @@ KICK_KICK_DRIFT = 1  # the closing half kick of a step, then the next step's kic
 KICK = 2         # the closing half kick alone
 
 
-@njit(parallel=True, **JIT)
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw, acc,
               disp2):
     """Velocity Verlet's grain updates, one pass over the grains (one kernel for the three modes

@@ -42,17 +42,19 @@ _AS = {("scan_pairs", "out"): "nj", ("_copy_rows", "scr"): "trk", ("_permute_vec
 _LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1), "old_hist": ("float64", 2)}
 # compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  advance
 # takes the big kernels as function pointers, so it compiles without them, first, and so do the
-# pair pass (its cross-pair and wall kernels, _cross_eval and _wall_slots, are pointers too:
-# linked in, they cost pair_forces 14.5 s instead of 7.7) and the list build (its parallel
-# kernels, scan_pairs ... _transfer_history: rebuild 12.0 s with them linked in, 6.0 s and
-# 4.2 s for them apart); the split keeps the kernels that share parts in one process
-# (_cross_eval and pair_forces the batch kernels, body_forces and elastic_energy parts of the
-# contact model) and the two about even (2026-12-18, morning, each kernel timed in the two
-# processes: helper advance 3.6 s, _max_of and _kick_bodies 0.5, _wall_slots 1.9, the list
-# build's kernels 3.6, rebuild 6.4, ending about 17.9 s after this process started; here, after
-# 1.4 s of imports and set-up, _cross_eval 3.1, pair_forces 6.9, bodies 1.9, energy 1.5,
-# integrate 2.6, _copy_rows 0.4, ending at 17.5 s; the first step at 18.1-18.3 s, against
-# 19.0-20.9 s before the last two changes, in runs on the same host that hour)
+# pair pass (a row block's work, _pair_block, and its cross-pair and wall kernels, _cross_eval and
+# _wall_slots, are pointers too: linked in, the last two cost pair_forces 14.5 s instead of 7.7)
+# and the list build (its parallel kernels, scan_pairs ... _transfer_history: rebuild 12.0 s with
+# them linked in, 6.0 s and 4.2 s for them apart); the split keeps the kernels that share parts
+# in one process (_cross_eval and _pair_block the batch kernels, body_forces and elastic_energy
+# parts of the contact model) and the two about even.  Each kernel's time in the two processes
+# (bench/startup.py, which reads CRATERSIM_PRECOMPILE_LOG; 2026-12-18, 14:30, a busy host):
+# helper advance 4.3 s, _max_of 0.5, _kick_bodies 0.2, _wall_slots 2.2, scan_pairs 1.9, the
+# permutes and _transfer_history 0.6 each, rebuild 6.6, done 19.7 s after the start; here
+# _cross_eval 4.6, _pair_block 2.9, pair_forces 5.2 (its parallel loop over the blocks, _balance),
+# body_forces 1.7, elastic_energy 1.7, integrate 2.6, _copy_rows 0.5, done at 20.6 s; the first
+# step at 21.3 s (22.9 s with pair_forces' Python wrapper and all the block in its parallel
+# loop; 18.3 s for the stop before on a quiet host that morning).
 HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
                   "_permute_int", "_transfer_history", "rebuild")
 MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows")
@@ -203,6 +205,27 @@ def _pointer(name: str, fty, arrays: dict):
     return _Pointer(fn, fty).arg()
 
 
+_PYTHON: dict = {}
+
+
+def python_kernel(name: str):
+    """kernels.<name>, callable from Python.  The kernels that only advance and the pair pass call
+    (by pointer: pair_forces, integrate, body_forces and the others compiled with
+    no_cpython_wrapper) have no Python wrapper, which for ~50 array arguments is most of their
+    code (pair_forces: 1642 of 4500 lines of LLVM IR; its compile 4.6 -> 3.9 s without it,
+    2026-12-18); for those this is a copy with one, compiled on first use and not cached
+    (bench/phases.py, the MPI engine's list build)."""
+    from numba import njit
+    from . import kernels as K
+    fn = getattr(K, name)
+    if not fn.targetoptions.get("no_cpython_wrapper"):
+        return fn
+    if name not in _PYTHON:
+        opts = {k: v for k, v in fn.targetoptions.items() if k not in ("no_cpython_wrapper", "nopython")}
+        _PYTHON[name] = njit(**opts)(fn.py_func)
+    return _PYTHON[name]
+
+
 def bound_kernel(name: str, args):
     """kernels.<name> (pair_forces, say) compiled for advance's arrays args (kernel_args' order),
     its kernel parameters (those named after a kernel of BY_POINTER, first in its list) bound
@@ -220,10 +243,11 @@ def bound_kernel(name: str, args):
         return lambda *rest: fn(*ptrs, *rest)
     arrays = _arrays(args)
     sig = _signature(fn, arrays)
-    with _quiet():
-        fn.compile(sig)
     ptrs = tuple(_pointer(p[:-1], fty, arrays) for p, fty in zip(kern, sig))
     assert all(isinstance(f, types.FunctionType) for f in sig[:len(kern)])
+    fn = python_kernel(name)
+    with _quiet():
+        fn.compile(sig)
     entry = fn.overloads[sig].entry_point
     return lambda *rest: entry(*ptrs, *rest)
 
