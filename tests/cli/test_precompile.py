@@ -89,3 +89,30 @@ def test_time_loop_compiles_without_numbas_experimental_notice(tmp_path):
     err = r.stderr.decode()
     assert r.returncode == 0, err
     assert "NumbaExperimentalFeatureWarning" not in err, err
+
+
+def test_python_copy_of_a_kernel_without_a_python_wrapper():
+    """precompile.python_kernel: the kernels that only the time loop calls (by pointer) have no
+    Python wrapper; benchmarks call a copy with one, which must compute what the kernel does: a
+    kick and drift of velocity Verlet (v += dt/2 F/m, then x += dt v) and the largest squared
+    displacement it returns.  A kernel with a wrapper comes back as itself."""
+    import numpy as np
+    from cratersim import kernels as K, precompile
+    assert precompile.python_kernel("rebuild") is K.rebuild
+    assert K.integrate.targetoptions.get("no_cpython_wrapper")
+    integrate = precompile.python_kernel("integrate")
+    assert integrate is not K.integrate and precompile.python_kernel("integrate") is integrate
+    rng = np.random.default_rng(1)
+    n, dt = 7, 1e-3
+    pos, vel, omg, frc, trq, xref = (rng.normal(size=(n, 3)) for _ in range(6))
+    invm, invI = rng.uniform(1, 2, n), rng.uniform(1, 2, n)
+    dv, dw, acc = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
+    wslot, fdw, tdw, disp2 = np.full(n, -1, np.int32), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(n)
+    v0, x0, w0 = vel.copy(), pos.copy(), omg.copy()
+    m = integrate(K.KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, True, False, wslot, fdw,
+                  tdw, acc, disp2)
+    v1 = v0 + 0.5 * dt * invm[:, None] * frc
+    assert np.allclose(vel, v1, rtol=1e-14, atol=0)
+    assert np.allclose(omg, w0 + 0.5 * dt * invI[:, None] * trq, rtol=1e-14, atol=0)
+    assert np.allclose(pos, x0 + dt * v1, rtol=1e-14, atol=0)
+    assert np.isclose(m, ((pos - xref) ** 2).sum(axis=1).max(), rtol=1e-14)
