@@ -218,7 +218,7 @@ def python_kernel(name: str):
     from numba import njit
     from . import kernels as K
     fn = getattr(K, name)
-    if not fn.targetoptions.get("no_cpython_wrapper"):
+    if not getattr(fn, "targetoptions", {}).get("no_cpython_wrapper"):  # (NUMBA_DISABLE_JIT: a Python function)
         return fn
     if name not in _PYTHON:
         opts = {k: v for k, v in fn.targetoptions.items() if k not in ("no_cpython_wrapper", "nopython")}
