@@ -25,7 +25,6 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-LOG_T0 = {}  # a log's run: its start (time.time())
 
 SNIPPET = """
 import sys, time
@@ -43,7 +42,6 @@ def _run(tree: Path, cache: Path, serial: bool, log: Path | None = None) -> floa
         env["CRATERSIM_PRECOMPILE"] = "0"
     if log is not None:
         env["CRATERSIM_PRECOMPILE_LOG"] = str(log)
-    LOG_T0[str(log)] = time.time()
     t0 = time.perf_counter()
     r = subprocess.run([sys.executable, "-c", SNIPPET.format(bench=str(tree / "bench"))], env=env, cwd=tree,
                        capture_output=True, text=True, timeout=900)
@@ -52,11 +50,11 @@ def _run(tree: Path, cache: Path, serial: bool, log: Path | None = None) -> floa
     return time.perf_counter() - t0
 
 
-def _read_log(log: Path) -> list:
-    """precompile's CRATERSIM_PRECOMPILE_LOG lines: (role, kernel, seconds, end from the run's start)."""
+def _read_log(log: Path, t0: float) -> list:
+    """precompile's CRATERSIM_PRECOMPILE_LOG lines: (role, kernel, seconds, end from t0, the
+    run's start by time.time())."""
     if not log.exists():
         return []
-    t0 = LOG_T0[str(log)]
     rows = []
     for line in log.read_text().splitlines():
         role, name, d, end = line.split()
@@ -80,8 +78,9 @@ def main(argv=None) -> int:
             with tempfile.TemporaryDirectory(prefix="cratersim-startup-") as tmp:
                 cache = Path(tmp) / "cache"
                 log = Path(tmp) / "compile.log"
+                start = time.time()
                 res[(t, "cold")].append(_run(t, cache, False, log))
-                logs[t] = _read_log(log)
+                logs[t] = _read_log(log, start)
                 res[(t, "warm")].append(_run(t, cache, False))
                 if args.serial:
                     res[(t, "serial cold")].append(_run(t, Path(tmp) / "serial", True))

@@ -1163,7 +1163,8 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     bed): with the reference counting off here and in the kernels it calls 1.073 and 1/0.930 on
     one thread, 1.062 and 1/0.952 on two, the same results to the bit; the split alone, with
     reference counting, 0.87 (so do not give this function NRT back).  The compile of the pair
-    pass (this, pair_forces and what they call, one process): 12.8 s before, 7.2 + 4.9 s after."""
+    pass (this, pair_forces and what they call, one process): 12.8 s before the split, 7.2 +
+    4.9 s after it (pair_forces still with its Python wrapper then)."""
     R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
     _one_material(G, one, est, ktr, alph, mu)
     if not direct:

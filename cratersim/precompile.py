@@ -211,10 +211,11 @@ _PYTHON: dict = {}
 def python_kernel(name: str):
     """kernels.<name>, callable from Python.  The kernels that only advance and the pair pass call
     (by pointer: pair_forces, integrate, body_forces and the others compiled with
-    no_cpython_wrapper) have no Python wrapper, which for ~50 array arguments is most of their
-    code (pair_forces: 1642 of 4500 lines of LLVM IR; its compile 4.6 -> 3.9 s without it,
-    2026-12-18); for those this is a copy with one, compiled on first use and not cached
-    (bench/phases.py, the MPI engine's list build)."""
+    no_cpython_wrapper) have no Python wrapper, which for ~50 array arguments is the largest
+    function in their code (pair_forces: 1642 of ~5500 lines of LLVM IR; its compile 4.6 ->
+    3.9 s without it, 2026-12-18); for those this is a copy with one, compiled on first use and
+    not cached (bench/phases.py, bound_kernel).  A kernel with a wrapper is returned as it is
+    (rebuild, which the MPI engine's list build calls through bound_kernel)."""
     from numba import njit
     from . import kernels as K
     fn = getattr(K, name)
