@@ -53,6 +53,10 @@ PEERS = HERE.parent.parent / "shared" / "peers" / "liggghts"
 #: fabs(Fn) in tangential_model_history.h; LAMMPS' granular mindlin: mu times the total normal force)
 CAP = "normal"
 
+#: LIGGGHTS on the settled stiff bed on this machine while it was idle (issue #6: 5.6-5.7 million
+#: particle-steps/s on 1 core, 10.6-10.8 million on 2 ranks), by rank count: the host's speed
+LIGGGHTS_IDLE = {1: 5.65e6, 2: 10.7e6}
+
 #: the peers on the settled bed: name, executable, run_bench.sh case
 PEER_CODES = (("LIGGGHTS", "liggghts", "lig_stiff"), ("LAMMPS", "lmp", "lmp_stiff"))
 
@@ -264,6 +268,13 @@ def main(argv=None):
     for name, _, _ in peers:
         print(f"{'ratio ' + name:12s} {med[('cratersim', 1)] / med[(name, 1)]:14.2f} "
               f"{med[('cratersim', 2)] / med[(name, 2)]:14.2f}")
+    if lig:
+        # the host is shared: how fast it ran, by LIGGGHTS against its rates on the idle machine
+        f1, f2 = med[("LIGGGHTS", 1)] / LIGGGHTS_IDLE[1], med[("LIGGGHTS", 2)] / LIGGGHTS_IDLE[2]
+        print(f"host speed: LIGGGHTS at {f1:.2f} / {f2:.2f} of its idle rates ({LIGGGHTS_IDLE[1]:.3g} / "
+              f"{LIGGGHTS_IDLE[2]:.3g}, issue #6); cratersim's rates scaled to the idle host (its rate over that "
+              f"fraction: an estimate, not a measurement): {med[('cratersim', 1)] / f1:.3e} / "
+              f"{med[('cratersim', 2)] / f2:.3e} (targets 8.5e6 / 1.6e7)")
     print(f"cratersim contacts per grain {2 * sim.energies()['contacts'] / n:.2f} (LIGGGHTS' restart: about 4; "
           f"LAMMPS starts from the same data file as cratersim); cratersim peak RSS {rss:.0f} MB")
     from bed_throughput import print_paper_prediction

@@ -68,11 +68,13 @@ def _without_nrt() -> dict:
     function that allocates none (advance: every call it makes could fail, for numba, and each
     failure path released its ~80 arrays, 555 NRT_decref calls in its code; without them, and
     with _max_of and _kick_bodies made pointers at the same time, its compile 5.0 -> 3.6 s).
-    The contact kernels have it too (_pair_block: 5-7 % of a step).  A kernel that allocates
-    (an array copy, a parallel reduction) fails to compile with it ("NRT required but not
-    enabled"), and so does one that calls such a kernel: these keep it (_balance and
-    pair_forces, integrate).  The callers hold every array for the call, so none is freed
-    under a kernel without it."""
+    The contact kernels have it too (_pair_block: 5-7 % of a step), and so have pair_forces
+    and _balance since _cross_slots fills its slots without a scratch array (pair_forces' IR
+    4798 -> 4453 lines, 278 -> 0 NRT calls, 2026-12-18).  A kernel that allocates (an array
+    copy, a parallel reduction) fails to compile with it ("NRT required but not enabled"), and
+    so does one that calls such a kernel: these keep it (integrate's parallel max, rebuild's
+    scratch arrays).  The callers hold every array for the call, so none is freed under a
+    kernel without it."""
     from numba.core.cpu import CPUTargetOptions
     return {"_nrt": False} if hasattr(CPUTargetOptions, "_nrt") else {}
 
@@ -511,7 +513,7 @@ def _block_rows(bsum, n, b):
     return lo, hi
 
 
-@njit(**JIT)
+@njit(**_without_nrt(), **JIT)
 def _cross_slots(nstart, nj, n, bsum, trs, xk, xr):
     """The cross pairs' slots of the row blocks (_block_rows; bsum has a row per block): those of
     column j are trs[j]..trs[j + 1], ordered by row; xk/xr[slot] = the pair and its row.
@@ -529,23 +531,29 @@ def _cross_slots(nstart, nj, n, bsum, trs, xk, xr):
                 trs[nj[k] + 1] += 1
     for i in range(n):
         trs[i + 1] += trs[i]
-    if trs[n] > xk.shape[0]:
-        return trs[n]
-    fill = trs[:n].copy()
+    total = trs[n]
+    if total > xk.shape[0]:
+        return total
+    # trs[j] serves as column j's fill pointer (no scratch array: this kernel allocates nothing,
+    # so that _balance and pair_forces compile without reference counting); each ends at the
+    # next column's start, and a shift by one row puts the starts back
     for b in range(nb):
         lo, hi = _block_rows(bsum, n, b)
         for k in range(nstart[lo], nstart[hi]):
             j = nj[k]
             if j >= hi:
-                q = fill[j]
+                q = trs[j]
                 xk[q] = k
                 # the row: the last a with nstart[a] <= k
                 xr[q] = lo + np.searchsorted(nstart[lo:hi + 1], k, side="right") - 1
-                fill[j] += 1
-    return trs[n]
+                trs[j] += 1
+    for i in range(n, 0, -1):
+        trs[i] = trs[i - 1]
+    trs[0] = 0
+    return total
 
 
-@njit(**JIT)
+@njit(**_without_nrt(), **JIT)
 def _balance(nstart, nj, n, bsum, trs, xk, xr):
     """Move the row blocks' boundaries so that the blocks take the same time: each block's
     rows go half way to their share at the speed (rows per cycle) it ran at since the last
@@ -604,7 +612,7 @@ def _near_wall(x, y, z, reach, mask, Lx, Ly, Lz):
             or ((mask & 16) != 0 and z < reach) or ((mask & 32) != 0 and Lz - z < reach))
 
 
-@njit(**JIT)
+@njit(**JIT, no_cpython_wrapper=True)
 def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int_, _transfer_history_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, acc, dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, bsum,
@@ -621,6 +629,9 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     scan_pairs_ ... _transfer_history_: those parallel kernels as function pointers (as advance
     takes its kernels: precompile.bound_kernel from Python), so that this function's compile
     does not optimise and generate their code once more: 12.0 -> 6.0 s (4.2 s for them).
+    No Python wrapper (advance calls it by pointer; its IR 9520 -> 7737 lines without it,
+    2026-12-18): the MPI engine's list build calls precompile.python_kernel's copy, cached
+    under a name of its own.
     """
     n = pos.shape[0]
     tangent = ip[3] != 0
@@ -1254,7 +1265,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
         R[13] += 1.0
 
 
-@njit(parallel=True, **JITF, no_cpython_wrapper=True)
+@njit(parallel=True, **_without_nrt(), **JITF, no_cpython_wrapper=True)
 def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs,
                 xk, xr, xc,
                 colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
@@ -1291,8 +1302,9 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
     optimise and generate their code once more (_cross_eval and _wall_slots linked in: 14.5 s
     for this compile instead of 7.7), called once a block.  A row block's work is _pair_block;
     this function is the parallel loop over the blocks and what follows it (the largest
-    overlap, the cross pairs' histories, the balance of the blocks: _balance allocates, so this
-    one keeps numba's reference counting).
+    overlap, the cross pairs' histories, the balance of the blocks), without reference counting
+    too (_without_nrt: the counting cost nothing measurable here, 0.991 on two threads, but its
+    calls were 7 % of this function's code to compile).
     """
     n = pos.shape[0]
     nb = 1 if direct else bsum.shape[0]  # the state's row blocks (nblocks)

@@ -55,9 +55,10 @@ _LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1)
 # body_forces 1.7, elastic_energy 1.7, integrate 2.6, _copy_rows 0.5, done at 20.6 s; the first
 # step at 21.3 s (22.9 s with pair_forces' Python wrapper and all the block in its parallel
 # loop; 18.3 s for the stop before on a quiet host that morning).
-HELPER_KERNELS = ("advance", "_max_of", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
-                  "_permute_int", "_transfer_history", "rebuild")
-MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows")
+HELPER_KERNELS = ("advance", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
+                  "_permute_int", "rebuild")
+MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows",
+                "_transfer_history", "_max_of")
 
 
 def _signature(fn, arrays: dict):
@@ -210,12 +211,15 @@ _PYTHON: dict = {}
 
 def python_kernel(name: str):
     """kernels.<name>, callable from Python.  The kernels that only advance and the pair pass call
-    (by pointer: pair_forces, integrate, body_forces and the others compiled with
+    (by pointer: pair_forces, integrate, body_forces, rebuild and the others compiled with
     no_cpython_wrapper) have no Python wrapper, which for ~50 array arguments is the largest
     function in their code (pair_forces: 1642 of ~5500 lines of LLVM IR; its compile 4.6 ->
-    3.9 s without it, 2026-12-18); for those this is a copy with one, compiled on first use and
-    not cached (bench/phases.py, bound_kernel).  A kernel with a wrapper is returned as it is
-    (rebuild, which the MPI engine's list build calls through bound_kernel)."""
+    3.9 s without it, 2026-12-18); for those this is a copy with one (bench/phases.py,
+    bound_kernel: the MPI engine's list build calls rebuild through it), compiled on first use
+    and cached under a name of its own (<kernel>_py: numba's cache index is keyed by the
+    function's name and signature, not by its options, so the copy must not share the kernel's
+    entries).  A kernel with a wrapper is returned as it is."""
+    import types as pytypes
     from numba import njit
     from . import kernels as K
     fn = getattr(K, name)
@@ -223,7 +227,12 @@ def python_kernel(name: str):
         return fn
     if name not in _PYTHON:
         opts = {k: v for k, v in fn.targetoptions.items() if k not in ("no_cpython_wrapper", "nopython")}
-        _PYTHON[name] = njit(**opts)(fn.py_func)
+        f = fn.py_func
+        copy = pytypes.FunctionType(f.__code__, f.__globals__, f.__name__ + "_py", f.__defaults__, f.__closure__)
+        copy.__qualname__ = f.__qualname__ + "_py"
+        copy.__module__ = f.__module__
+        copy.__doc__ = f.__doc__
+        _PYTHON[name] = njit(cache=True, **opts)(copy)
     return _PYTHON[name]
 
 

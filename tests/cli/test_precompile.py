@@ -95,13 +95,21 @@ def test_python_copy_of_a_kernel_without_a_python_wrapper():
     """precompile.python_kernel: the kernels that only the time loop calls (by pointer) have no
     Python wrapper; benchmarks call a copy with one, which must compute what the kernel does: a
     kick and drift of velocity Verlet (v += dt/2 F/m, then x += dt v) and the largest squared
-    displacement it returns.  A kernel with a wrapper comes back as itself."""
+    displacement it returns.  A kernel with a wrapper comes back as itself.  The copy is cached,
+    in an index file of its own: numba keys its cache by the function's name and signature, so a
+    copy under the kernel's name would overwrite the kernel's entries (and load a wrapper-less
+    one)."""
     import numpy as np
     from cratersim import kernels as K, precompile
-    assert precompile.python_kernel("rebuild") is K.rebuild
+    assert precompile.python_kernel("advance") is K.advance
     assert K.integrate.targetoptions.get("no_cpython_wrapper")
+    assert K.rebuild.targetoptions.get("no_cpython_wrapper")
     integrate = precompile.python_kernel("integrate")
     assert integrate is not K.integrate and precompile.python_kernel("integrate") is integrate
+    for name in ("integrate", "rebuild"):
+        copy, kern = precompile.python_kernel(name)._cache, getattr(K, name)._cache
+        assert type(copy).__name__ == "FunctionCache", type(copy)
+        assert copy._cache_file._index_name != kern._cache_file._index_name
     rng = np.random.default_rng(1)
     n, dt = 7, 1e-3
     pos, vel, omg, frc, trq, xref = (rng.normal(size=(n, 3)) for _ in range(6))
