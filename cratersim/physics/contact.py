@@ -60,19 +60,26 @@ def alpha_paper(e: float) -> float:
 
 
 @njit(cache=True)
+def _force(s: float, v: float, a: float) -> float:
+    """-max(0, s^1.5 + a s^0.25 v) for s clipped at 0 (the powers by square roots: a tenth of
+    the cost of pow, 2026-12-18)."""
+    q = math.sqrt(max(s, 0.0))
+    return -max(0.0, q * q * q + a * math.sqrt(q) * v)
+
+
+@njit(cache=True)
 def _rebound_scalar(a: float, h: float) -> float:
     """Restitution of s'' = -max(0, s^1.5 + a s^0.25 s'), s(0)=0, s'(0)=1 (RK4, step h)."""
     s = 0.0
     v = 1.0
     for _ in range(int(200.0 / h)):
-        s1 = s; v1 = v
-        k1s = v1; k1v = -max(0.0, max(s1, 0.0) ** 1.5 + a * max(s1, 0.0) ** 0.25 * v1)
+        k1s = v; k1v = _force(s, v, a)
         s2 = s + 0.5 * h * k1s; v2 = v + 0.5 * h * k1v
-        k2s = v2; k2v = -max(0.0, max(s2, 0.0) ** 1.5 + a * max(s2, 0.0) ** 0.25 * v2)
+        k2s = v2; k2v = _force(s2, v2, a)
         s3 = s + 0.5 * h * k2s; v3 = v + 0.5 * h * k2v
-        k3s = v3; k3v = -max(0.0, max(s3, 0.0) ** 1.5 + a * max(s3, 0.0) ** 0.25 * v3)
+        k3s = v3; k3v = _force(s3, v3, a)
         s4 = s + h * k3s; v4 = v + h * k3v
-        k4s = v4; k4v = -max(0.0, max(s4, 0.0) ** 1.5 + a * max(s4, 0.0) ** 0.25 * v4)
+        k4s = v4; k4v = _force(s4, v4, a)
         sn = s + h / 6.0 * (k1s + 2.0 * k2s + 2.0 * k3s + k4s)
         vn = v + h / 6.0 * (k1v + 2.0 * k2v + 2.0 * k3v + k4v)
         if sn <= 0.0 and vn < 0.0:
@@ -95,19 +102,42 @@ E_MIN_CALIBRATED = 0.01
 
 @lru_cache(maxsize=256)
 def alpha_calibrated(e: float) -> float:
-    """alpha such that the damped Hertz contact rebounds with exactly restitution e."""
+    """alpha such that the damped Hertz contact rebounds with exactly restitution e (to 1e-13 in
+    e): the restitution falls with alpha; a bracket by doubling, then regula falsi with the
+    Illinois rule (about 10 rebounds of 6 ms instead of bisection's 50, which took a third of a
+    warm start, 2026-12-18)."""
     if e >= 1.0:
         return 0.0
     e = max(e, E_MIN_CALIBRATED)
     lo, hi = 0.0, 1.0
-    while restitution_of_alpha(hi) > e:
-        lo, hi = hi, 2.0 * hi
-    for _ in range(50):
-        mid = 0.5 * (lo + hi)
-        if restitution_of_alpha(mid) > e:
-            lo = mid
+    flo = 1.0 - e  # restitution_of_alpha(0) = 1: no damping
+    fhi = restitution_of_alpha(hi) - e
+    while fhi > 0.0:
+        lo, flo = hi, fhi
+        hi *= 2.0
+        fhi = restitution_of_alpha(hi) - e
+    side = 0
+    for _ in range(200):
+        if fhi == 0.0:
+            return float(hi)
+        if hi - lo <= 1e-15 * hi:
+            break
+        mid = (lo * fhi - hi * flo) / (fhi - flo)
+        if not lo < mid < hi:
+            mid = 0.5 * (lo + hi)
+        f = restitution_of_alpha(mid) - e
+        if abs(f) <= 1e-13:
+            return float(mid)
+        if f > 0.0:
+            lo, flo = mid, f
+            if side > 0:
+                fhi *= 0.5
+            side = 1
         else:
-            hi = mid
+            hi, fhi = mid, f
+            if side < 0:
+                flo *= 0.5
+            side = -1
     return float(0.5 * (lo + hi))
 
 

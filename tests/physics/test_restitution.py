@@ -64,6 +64,20 @@ def test_alpha_calibrated_inverts_restitution(e):
     assert _rk4_rebound(C.alpha_calibrated(e)) == pytest.approx(e, rel=1e-3)
 
 
+def test_alpha_calibrated_root_to_1e13_in_few_rebounds(monkeypatch):
+    """The calibration's root: the rebound at the returned alpha is e to 1e-13 (its own ODE), from
+    e = 0.01 to 0.999, in at most 16 rebounds (regula falsi, Illinois: a bisection to the same
+    width takes 51, a third of a warm start)."""
+    calls = []
+    rebound = C.restitution_of_alpha
+    monkeypatch.setattr(C, "restitution_of_alpha", lambda a, h=2e-4: calls.append(a) or rebound(a, h))
+    for e in (0.01, 0.1, 0.4, 0.8, 0.999):
+        calls.clear()
+        a = C.alpha_calibrated.__wrapped__(e)  # (not the lru_cache's copy)
+        assert abs(rebound(a) - e) <= 1e-13
+        assert len(calls) <= 16, (e, len(calls))
+
+
 def _binary_restitution(damping, e, v):
     mat = GLASS
     m = sphere_mass(R, mat["density"])
