@@ -54,7 +54,12 @@ _LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1)
 # _cross_eval 4.6, _pair_block 2.9, pair_forces 5.2 (its parallel loop over the blocks, _balance),
 # body_forces 1.7, elastic_energy 1.7, integrate 2.6, _copy_rows 0.5, done at 20.6 s; the first
 # step at 21.3 s (22.9 s with pair_forces' Python wrapper and all the block in its parallel
-# loop; 18.3 s for the stop before on a quiet host that morning).
+# loop; 18.3 s for the stop before on a quiet host that morning).  At 16:40 that day, on a host
+# compiling at half that speed, after pair_forces lost its reference counting and rebuild its
+# Python wrapper: helper advance 9.8, _wall_slots 3.5, scan_pairs 2.3, the permutes 0.7-0.9,
+# rebuild 10.8, done at 32.9 s; here _cross_eval 9.3, _pair_block 4.2, pair_forces 7.7,
+# body_forces 3.8, elastic_energy 3.4, integrate 3.7, _copy_rows 0.6, then _transfer_history 1.0
+# and _max_of 0.4 (moved here from the helper, which had become the longer), done at 36.8 s.
 HELPER_KERNELS = ("advance", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
                   "_permute_int", "rebuild")
 MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows",
