@@ -1304,7 +1304,7 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
     this function is the parallel loop over the blocks and what follows it (the largest
     overlap, the cross pairs' histories, the balance of the blocks), without reference counting
     too (_without_nrt: the counting cost nothing measurable here, 0.991 on two threads, but its
-    calls were 7 % of this function's code to compile).
+    calls were 7 % of this function's IR lines).
     """
     n = pos.shape[0]
     nb = 1 if direct else bsum.shape[0]  # the state's row blocks (nblocks)

@@ -61,8 +61,8 @@ def alpha_paper(e: float) -> float:
 
 @njit(cache=True)
 def _force(s: float, v: float, a: float) -> float:
-    """-max(0, s^1.5 + a s^0.25 v) for s clipped at 0 (the powers by square roots: a tenth of
-    the cost of pow, 2026-12-18)."""
+    """-max(0, s^1.5 + a s^0.25 v) for s clipped at 0 (the powers by square roots instead of
+    pow: a rebound 7.2 -> 2.6 ms, 2026-12-18)."""
     q = math.sqrt(max(s, 0.0))
     return -max(0.0, q * q * q + a * math.sqrt(q) * v)
 
@@ -103,9 +103,10 @@ E_MIN_CALIBRATED = 0.01
 @lru_cache(maxsize=256)
 def alpha_calibrated(e: float) -> float:
     """alpha such that the damped Hertz contact rebounds with exactly restitution e (to 1e-13 in
-    e): the restitution falls with alpha; a bracket by doubling, then regula falsi with the
-    Illinois rule (about 10 rebounds of 6 ms instead of bisection's 50, which took a third of a
-    warm start, 2026-12-18)."""
+    e, or to the last bits of the bracket): the restitution falls with alpha; a bracket by
+    doubling, then regula falsi with the Illinois rule (6-13 rebounds instead of bisection's
+    51: the calibration for e = 0.4 0.37 -> 0.023 s with the cheaper rebound, 2026-12-18, of a
+    warm start of 2-2.5 s on that host)."""
     if e >= 1.0:
         return 0.0
     e = max(e, E_MIN_CALIBRATED)

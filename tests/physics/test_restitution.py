@@ -67,7 +67,7 @@ def test_alpha_calibrated_inverts_restitution(e):
 def test_alpha_calibrated_root_to_1e13_in_few_rebounds(monkeypatch):
     """The calibration's root: the rebound at the returned alpha is e to 1e-13 (its own ODE), from
     e = 0.01 to 0.999, in at most 16 rebounds (regula falsi, Illinois: a bisection to the same
-    width takes 51, a third of a warm start)."""
+    width takes 51, 0.37 s of a 2-2.5 s warm start)."""
     calls = []
     rebound = C.restitution_of_alpha
     monkeypatch.setattr(C, "restitution_of_alpha", lambda a, h=2e-4: calls.append(a) or rebound(a, h))
