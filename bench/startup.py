@@ -51,8 +51,8 @@ def _run(tree: Path, cache: Path, serial: bool, log: Path | None = None) -> floa
 
 
 def _read_log(log: Path, t0: float) -> list:
-    """precompile's CRATERSIM_PRECOMPILE_LOG lines: (role, kernel, seconds, end from t0, the
-    run's start by time.time())."""
+    """precompile's CRATERSIM_PRECOMPILE_LOG lines as (role, kernel, seconds, end), the end in
+    seconds from t0 (the run's start by time.time())."""
     if not log.exists():
         return []
     rows = []

@@ -117,10 +117,10 @@ def alpha_calibrated(e: float) -> float:
         lo, flo = hi, fhi
         hi *= 2.0
         fhi = restitution_of_alpha(hi) - e
-    side = 0
+    if fhi == 0.0:
+        return float(hi)
+    side = 0  # (from here on fhi < 0: a new hi has f < -1e-13)
     for _ in range(200):
-        if fhi == 0.0:
-            return float(hi)
         if hi - lo <= 1e-15 * hi:
             break
         mid = (lo * fhi - hi * flo) / (fhi - flo)
