@@ -23,7 +23,7 @@ Conventions
   The touching pairs are evaluated in batches from gathered buffers (_lanes, _batch, _flush),
   summed in the order the rows list them.
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
-  integrated over the contact (model.md sec. 2); carried across rebuilds and re-sorting by
+  integrated over the contact (docs/model.md sec. 2); carried across rebuilds and re-sorting by
   matching the pair through the sort permutation (the pair key is the two particle ids).
 * Walls: up to 6 axis planes (x-,x+,y-,y+,z-,z+), history per particle and wall.
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
@@ -65,13 +65,10 @@ if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY
 
 def _without_nrt() -> dict:
     """numba's _nrt=False, where this numba has it: no reference counting of the arrays in a
-    function that allocates none (advance: every call it makes could fail, for numba, and each
-    failure path released its ~80 arrays, 555 NRT_decref calls in its code; without them, and
-    with _max_of and _kick_bodies made pointers at the same time, its compile 5.0 -> 3.6 s).
-    The contact kernels have it too (_pair_block: 5-7 % of a step), and so have pair_forces
-    and _balance since _cross_slots fills its slots without a scratch array (pair_forces' IR
-    4798 -> 4453 lines, 278 -> 0 NRT calls, 2026-12-18).  A kernel that allocates (an array
-    copy, a parallel reduction) fails to compile with it ("NRT required but not enabled"), and
+    function that allocates none: advance, the contact kernels, pair_forces and _balance (the
+    counting's atomic increments and decrements cost time and compile; docs/performance.md).
+    A kernel that allocates (an array copy, a parallel reduction) fails to compile with it
+    ("NRT required but not enabled"), and
     so does one that calls such a kernel: these keep it (integrate's parallel max, rebuild's
     scratch arrays).  The callers hold every array for the call, so none is freed under a
     kernel without it."""
@@ -104,7 +101,7 @@ WALL_FULL = 6
 @njit(inline="always", **JIT)
 def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
            hx, hy, hz, tangent):
-    """Hertz spring-dashpot + Coulomb slider for one contact (model.md eqs. 1-8).
+    """Hertz spring-dashpot + Coulomb slider for one contact (docs/model.md eqs. 1-8).
 
     n points from i to j, dn > 0 the overlap.  v: contact-point velocity of j relative to i
     at the half step (it integrates the tangential displacement, as positions are, and drives
@@ -182,7 +179,7 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     s2 = sx * sx + sy * sy + sz * sz
     # mu < 0 (contact.friction_cap = "normal", solver.Tables.kmu): the limit is |mu| times the
     # total normal force, dashpot included, as LIGGGHTS and LAMMPS take it; else mu times the
-    # elastic part (the paper, model.md sec. 2)
+    # elastic part (the paper, docs/model.md sec. 2)
     cap = abs(mu) * (fn if mu < 0.0 else fel)
     # the slider: when the spring's force exceeds the limit (the paper's rule: the tangential
     # ELASTIC force against it; LIGGGHTS' too), the spring is rescaled to hold exactly the
@@ -247,8 +244,8 @@ _contact = njit(**JITF)(_contact_py)
 # across a plane normal to the slowest axis.  The list build picks that axis where the grains'
 # planes are smallest (slowest_axis): on the peers' 4 x 4 x 11.6 cm column of 25,000 grains
 # the vertical axis (0.96 % of the listed pairs cross the middle, against 2.8 % across a
-# vertical plane; 2 threads 1.09-1.11x as fast, one thread the same, bench/ab_inproc.py
-# both orders, 2026-12-18), on the paper's 20 x 20 x 7 cm bed a horizontal one.
+# vertical plane; the speed-up: docs/performance.md), on the paper's 20 x 20 x 7 cm bed a
+# horizontal one.
 CUT_SWITCH = 1.2  # another axis's cut planes must hold this much fewer grains to switch to it
 
 
@@ -483,14 +480,8 @@ def nblocks(n, threads):
     build take the count from them).  Results do not depend on it: every sum adds the same
     terms in the same order with any number of blocks (pair_forces).  More blocks let more
     threads work but make more pairs cross a block boundary, and a cross pair is evaluated
-    twice and stored (measured with y-slowest cells, before slowest_axis chose the axis: 25k
-    grains in 2 blocks 3 % cross pairs, in 8 blocks 20 %; 100k in 4 blocks 3 %, in 8 blocks
-    8.5 %; with z slowest, as slowest_axis picks for those beds: 0.96 % and 2.8 %, 2026-12-18):
-    one block per 25,000 grains, 2 to
-    16, and at most two per thread.  At 100k on 2 threads, 4 blocks ran 1.09x (2 blocks 1.05x)
-    the speed of 8, medians of 6 rounds in one process (2026-12-17); at 400k, 4 blocks
-    against 16 (one per 25,000 grains, before the cap) 1.11x and 1.06x (bench/ab_inproc.py
-    --tile 4, both orders, 2026-12-18), with 0.45 cross slots a grain against 0.12."""
+    twice and stored: one block per 25,000 grains, 2 to 16, and at most two per thread (the
+    cross-pair shares and the block counts measured: docs/performance.md)."""
     return min(16, max(2, n // 25_000), max(2, 2 * threads))
 
 
@@ -560,8 +551,8 @@ def _balance(nstart, nj, n, bsum, trs, xk, xr):
     look (bsum columns 12, 13: pair_forces), if the slowest block was BALANCE_TOL slower than
     the fastest; then the cross slots anew (the old cut is kept if they would not fit).
     The threads share the cores with whatever else runs on the machine and the blocks' work
-    differs (on the 25k bed: 3 % more in block 1; on two threads block 1 ran 6-13 % longer
-    than block 0, 2026-12-18), and every block waits for the slowest at the end of the pass.
+    differs (on the 25k bed block 1 has a few per cent more; docs/performance.md), and every
+    block waits for the slowest at the end of the pass.
     Results do not depend on where the boundaries are (pair_forces): a cut chosen from
     timings changes no bit."""
     nb = bsum.shape[0]
@@ -628,9 +619,9 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     candidates, so that each grain-body contact is counted on the rank that owns the grain.
     scan_pairs_ ... _transfer_history_: those parallel kernels as function pointers (as advance
     takes its kernels: precompile.bound_kernel from Python), so that this function's compile
-    does not optimise and generate their code once more: 12.0 -> 6.0 s (4.2 s for them).
-    No Python wrapper (advance calls it by pointer; its IR 9520 -> 7737 lines without it,
-    2026-12-18): the MPI engine's list build calls precompile.python_kernel's copy, cached
+    does not optimise and generate their code once more (docs/performance.md).
+    No Python wrapper (advance calls it by pointer; the wrapper is a large share of its
+    code): the MPI engine's list build calls precompile.python_kernel's copy, cached
     under a name of its own.
     """
     n = pos.shape[0]
@@ -1170,12 +1161,8 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     calls this as a function pointer.  Apart from it, this code is compiled without reference
     counting (_without_nrt; in numba's outlined parallel loop it had NRT_incref/decref, and so
     had _lanes, _cross_eval and _wall_slots, called from it), and numba's parallel passes do not
-    run over it.  Measured 2026-12-18 (bench/ab_inproc.py against 3f633ad, both orders, the 25k
-    bed): with the reference counting off here and in the kernels it calls 1.073 and 1/0.930 on
-    one thread, 1.062 and 1/0.952 on two, the same results to the bit; the split alone, with
-    reference counting, 0.87 (so do not give this function NRT back).  The compile of the pair
-    pass (this, pair_forces and what they call, one process): 12.8 s before the split, 7.2 +
-    4.9 s after it (pair_forces still with its Python wrapper then)."""
+    run over it.  The counting, not the split, was the cost: do not give this function NRT back
+    (docs/performance.md)."""
     R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
     _one_material(G, one, est, ktr, alph, mu)
     if not direct:
@@ -1283,8 +1270,7 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
     block) among them, evaluated again from the same inputs (the history is only read during
     the pass: the copy back from the slots comes after it), added to the row sums only.  Every
     column and row sum thus adds the same terms in the same order as the direct mode: results
-    are bitwise the same on any number of threads.  (The cross pairs were a parallel region of
-    their own before the pass until 2026-12-18: one barrier more per step.)
+    are bitwise the same on any number of threads.
     Within a block the touching pairs are evaluated in batches (_lanes, _batch, _flush): the
     walk lists them in row order and a flush sums them in that order.  Each block has its batch
     buffers (batg, bato, bent, bsum: as many as the state has blocks, nblocks).
@@ -1339,9 +1325,8 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
     """Grain-wall contacts of the wall slots lo..hi-1 (called by pair_forces for each row block's
     grains).  A grain has a slot when it was within reach of a wall at the last list build: no
     other grain can touch one before the next build.  A slot writes only its own grain's rows.
-    (With the contact model inlined into a parallel loop's body a separate wall kernel took 8 s
-    of a cold compile, most of it numba's parfor passes; as this function 4.5 s, and it ran
-    faster: 0.275 against 0.308 ms at 25k on one thread, 2026-12-17.)"""
+    (A function, not a parallel loop's body: numba's parfor passes made that compile longer
+    and the code slower; docs/performance.md.)"""
     for s in range(lo, hi):
         i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
         ri = rad[i]
@@ -1515,9 +1500,9 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
 # after the last one the skin shrinks by SKIN_STEP (down to SKIN_MIN of the deck's skin, fp_[12]);
 # one that comes under SKIN_SHORT steps after it grows it by 1 / SKIN_STEP (up to the deck's).
 # A list that has lasted SKIN_LONG steps is rebuilt then, to shrink.  A smaller skin lists
-# fewer pairs (the pair pass walks them all) and needs builds more often (on the impact a build
-# came out at about two steps' time, from its rates at 0.15 and 0.3 R): on the settled 25k bed skin 0.05 R ran 1.05-1.10x skin 0.3 R, on the 300 m/s impact
-# (a build every 10 steps at 0.3 R) 0.15 R ran 0.87-0.90x (bench/skin.py, 2026-12-18).  The
+# fewer pairs (the pair pass walks them all) and needs builds more often (a build costs about
+# two steps on the impact): a settled bed gains from a small skin, a fast impact loses
+# (bench/skin.py; docs/performance.md).  The
 # choice counts steps, never time, so results do not depend on the machine or the threads.
 # Off under MPI (ip[6] & 1: the engine decides when lists are built).
 SKIN_LONG = 200
@@ -1631,8 +1616,8 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
     integrate_ ... _transfer_history_: the kernels of those names (BY_POINTER), passed as function
     pointers by precompile.bound_advance (_cross_eval_ and _wall_slots_ only go on to
     pair_forces_, scan_pairs_ ... _transfer_history_ to rebuild_), so that this function's
-    compile does not optimise and generate their code once more, as linking them in would (bench/startup.py, 2026-12-17: the
-    cold start 24.0 -> 21.0 s).
+    compile does not optimise and generate their code once more, as linking them in would
+    (bench/startup.py; docs/performance.md).
 
     resume=1: the previous call stopped after the drift of a step because a list was full;
     this call finishes that step first (rebuild, forces, kick).
