@@ -6,8 +6,7 @@ __version__ = "0.1.0"
 
 # One BLAS thread: cratersim's numpy work between kernel calls is small (energy sums, ids), and
 # an OpenBLAS thread pool busy-waits after each call, taking a core from the numba threads of
-# the next step (measured on 2 cores: an energy row every 100 steps cost 25 % of the 2-thread
-# rate, nothing with one BLAS thread).  Effective only before numpy is first imported; a
+# the next step (docs/performance.md).  Effective only before numpy is first imported; a
 # user's own setting wins.
 if "numpy" not in _sys.modules:
     for _k in ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):

@@ -1,9 +1,9 @@
 """`cratersim check`: the resolved deck and the numbers it implies."""
 from __future__ import annotations
 
-#: particle-steps/s measured by bench/bed_throughput.py and bench/peers.py (25k settled bed, 2
-#: threads, 2-core development machine, 2026-12-15, after the unsigned indices: 1.3e7 to
-#: 1.5e7): the basis of the run-time prediction (the lower end)
+#: particle-steps/s of the 25k settled bed on 2 threads of the 2-core development machine (the
+#: lower end of bench/bed_throughput.py's and bench/peers.py's range, docs/performance.md): the
+#: basis of the run-time prediction
 RATE_2_THREADS = 1.3e7
 RATE_2_THREADS_FRICTIONLESS = 3.0e7
 

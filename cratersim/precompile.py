@@ -9,8 +9,7 @@ types), the wall contacts and the list rebuild (and its parallel kernels) while 
 compiles the pair pass (and its cross pairs), the body, energy and integrator kernels.  Numba
 compiles on one core; this cuts the wait of the first run
 after an install or a change of the kernels.  `python bench/startup.py` measures it (cold and
-warm, in fresh processes): 2026-12-17, late evening, 19.4 s to the end of the first step of
-the 25k bed against 29.8 s for the code of the stop before (serial: about 38 s).
+warm, in fresh processes; the measurements: docs/performance.md).
 
 Nothing here changes results: the helper only fills the cache (NUMBA_CACHE_DIR or the
 package's __pycache__) with the same compiled code a serial compile would produce.  It is
@@ -43,23 +42,12 @@ _LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1)
 # compiled by the helper, in this order; this process compiles MAIN_KERNELS meanwhile.  advance
 # takes the big kernels as function pointers, so it compiles without them, first, and so do the
 # pair pass (a row block's work, _pair_block, and its cross-pair and wall kernels, _cross_eval and
-# _wall_slots, are pointers too: linked in, the last two cost pair_forces 14.5 s instead of 7.7)
-# and the list build (its parallel kernels, scan_pairs ... _transfer_history: rebuild 12.0 s with
-# them linked in, 6.0 s and 4.2 s for them apart); the split keeps the kernels that share parts
-# in one process (_cross_eval and _pair_block the batch kernels, body_forces and elastic_energy
-# parts of the contact model) and the two about even.  Each kernel's time in the two processes
-# (bench/startup.py, which reads CRATERSIM_PRECOMPILE_LOG; 2026-12-18, 14:30, a busy host):
-# helper advance 4.3 s, _max_of 0.5, _kick_bodies 0.2, _wall_slots 2.2, scan_pairs 1.9, the
-# permutes and _transfer_history 0.6 each, rebuild 6.6, done 19.7 s after the start; here
-# _cross_eval 4.6, _pair_block 2.9, pair_forces 5.2 (its parallel loop over the blocks, _balance),
-# body_forces 1.7, elastic_energy 1.7, integrate 2.6, _copy_rows 0.5, done at 20.6 s; the first
-# step at 21.3 s (22.9 s with pair_forces' Python wrapper and all the block in its parallel
-# loop; 18.3 s for the stop before on a quiet host that morning).  At 16:40 that day, on a host
-# compiling at half that speed, after pair_forces lost its reference counting and rebuild its
-# Python wrapper: helper advance 9.8, _wall_slots 3.5, scan_pairs 2.3, the permutes 0.7-0.9,
-# rebuild 10.8, done at 32.9 s; here _cross_eval 9.3, _pair_block 4.2, pair_forces 7.7,
-# body_forces 3.8, elastic_energy 3.4, integrate 3.7, _copy_rows 0.6, then _transfer_history 1.0
-# and _max_of 0.4 (moved here from the helper, which had become the longer), done at 36.8 s.
+# _wall_slots, are pointers too: linked in, their code is generated again in pair_forces' compile)
+# and the list build (its parallel kernels, scan_pairs ... _transfer_history, likewise); the split
+# keeps the kernels that share parts in one process (_cross_eval and _pair_block the batch
+# kernels, body_forces and elastic_energy parts of the contact model) and the two about even.
+# bench/startup.py prints each kernel's time in the two processes (from CRATERSIM_PRECOMPILE_LOG);
+# the measured splits: docs/performance.md.
 HELPER_KERNELS = ("advance", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
                   "_permute_int", "rebuild")
 MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows",
@@ -145,7 +133,7 @@ def _advance_signature(arrays: dict) -> tuple:
     function types), built from the arrays' types and kernels.POINTER_RETURNS alone: advance
     compiles without those kernels, they are compiled apart (in either process), and its own
     compile leaves their code alone (linked in, numba optimises and generates it again inside
-    advance: the cold start went from 24.0 to 21.0 s with this, 2026-12-17)."""
+    advance; the cold start this saves: docs/performance.md)."""
     import numba
     from numba import types
     from . import kernels as K
@@ -163,11 +151,9 @@ def _key(args) -> tuple:
 
 class _Pointer:
     """A compiled kernel's address, for a first-class function argument (numba's wrapper address
-    protocol: unboxing a dispatcher instead looks its compiled version up on every call, 40 us
-    each, against 4-7 us here: the MPI engine calls advance once a step).  A call of advance
-    with its 14 pointers and ~80 arrays, no step: 106 us (47 us with 6 pointers, before the pair
-    pass's and the list build's kernels went by pointer; 2026-12-18, /tmp/exp/callcost.py):
-    under MPI, 0.5 % of a 12 ms step (50,000 grains a rank)."""
+    protocol: unboxing a dispatcher instead looks its compiled version up on every call, several
+    times slower, and the MPI engine calls advance once a step; the call costs measured:
+    docs/performance.md)."""
 
     def __init__(self, fn, fty):
         self.fn = fn  # keeps the compiled code alive
@@ -218,8 +204,8 @@ def python_kernel(name: str):
     """kernels.<name>, callable from Python.  The kernels that only advance and the pair pass call
     (by pointer: pair_forces, integrate, body_forces, rebuild and the others compiled with
     no_cpython_wrapper) have no Python wrapper, which for ~50 array arguments is the largest
-    function in their code (pair_forces: 1642 of ~5500 lines of LLVM IR; its compile 4.6 ->
-    3.9 s without it, 2026-12-18); for those this is a copy with one (bench/phases.py,
+    function in their code (pair_forces' share and compile: docs/performance.md); for those
+    this is a copy with one (bench/phases.py,
     bound_kernel: the MPI engine's list build calls rebuild through it), compiled on first use
     and cached under a name of its own (<kernel>_py: numba's cache index is keyed by the
     function's name and signature, not by its options, so the copy must not share the kernel's

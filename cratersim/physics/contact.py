@@ -1,6 +1,6 @@
 """Hertz spring-dashpot contact with a Coulomb slider: closed forms and damping calibration.
 
-Implements model.md section 2 (Wada, Senshu & Matsui, eqs. 1-8) and the time-step
+Implements docs/model.md section 2 (Wada, Senshu & Matsui, eqs. 1-8) and the time-step
 limits of section 6. Everything here is plain Python/numpy, evaluated once per deck;
 the per-pair work happens in cratersim.kernels.
 
@@ -61,8 +61,8 @@ def alpha_paper(e: float) -> float:
 
 @njit(cache=True)
 def _force(s: float, v: float, a: float) -> float:
-    """-max(0, s^1.5 + a s^0.25 v) for s clipped at 0 (the powers by square roots instead of
-    pow: a rebound 7.2 -> 2.6 ms, 2026-12-18)."""
+    """-max(0, s^1.5 + a s^0.25 v) for s clipped at 0 (the powers by square roots: cheaper than
+    pow; docs/performance.md)."""
     q = math.sqrt(max(s, 0.0))
     return -max(0.0, q * q * q + a * math.sqrt(q) * v)
 
@@ -105,8 +105,7 @@ def alpha_calibrated(e: float) -> float:
     """alpha such that the damped Hertz contact rebounds with exactly restitution e (to 1e-13 in
     e, or to the last bits of the bracket): the restitution falls with alpha; a bracket by
     doubling, then regula falsi with the Illinois rule (6-13 rebounds instead of bisection's
-    51: the calibration for e = 0.4 0.37 -> 0.023 s with the cheaper rebound, 2026-12-18, of a
-    warm start of 2-2.5 s on that host)."""
+    51, a share of the warm start: docs/performance.md)."""
     if e >= 1.0:
         return 0.0
     e = max(e, E_MIN_CALIBRATED)
@@ -150,7 +149,7 @@ def damping_alpha(e: float, model: str) -> float:
     raise ValueError(f"damping model {model!r}: allowed {DAMPING_MODELS}")
 
 
-# ---- time scales (model.md section 6) -------------------------------------------------
+# ---- time scales (docs/model.md section 6) -------------------------------------------------
 
 def rayleigh_time(r: float, rho: float, E: float, nu: float) -> float:
     G = E / (2.0 * (1.0 + nu))
