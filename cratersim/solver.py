@@ -98,7 +98,7 @@ class StepLimits:
 
 def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
               body: tuple[float, float, int] | None = None) -> StepLimits:
-    """dt = safety * min(t_Rayleigh, t_Hertz(v_max) / 5)  (model.md sec. 6).
+    """dt = safety * min(t_Rayleigh, t_Hertz(v_max) / 5)  (docs/model.md sec. 6).
 
     t_Hertz is the elastic Hertz contact duration at the largest expected closing speed,
     for grain-grain and (with a body of radius rb, mass mb, material mb_mat) grain-body.

@@ -4,7 +4,7 @@ The bed file is read, never modified.  The projectile starts with its lowest poi
 projectile.gap grain radii above the highest grain within a projectile radius of the impact
 axis (box centre), moving at U at projectile.angle from the vertical (in the x-z plane).
 
-Ejecta (model.md sec. 4): a grain is ejected the first time it rises wholly above the
+Ejecta (docs/model.md sec. 4): a grain is ejected the first time it rises wholly above the
 pre-impact surface level h (the bed's surface_height), i.e. its centre crosses h + r moving
 up; grains that merely jostle in the surface layer are not ejecta.  Its launch time,
 position and velocity are interpolated back to that crossing.  Checked every `ejecta` interval (a tenth of a grain radius

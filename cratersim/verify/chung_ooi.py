@@ -78,7 +78,7 @@ What the benchmarks show about this model (cratersim.kernels._contact):
   test 5's own d_max/r = 0.65 % (steel) and 2.7 % (polyethylene) lowers the spin change by
   about d/r and raises beta to 1.051 and 1.082).
 * With a purely displacement-based spring (f_s = k_s(d) d_s, k_s at the current overlap, d_s
-  integrated over the contact, model.md eq. 2 read literally) beta_inf > 1: the contact
+  integrated over the contact, docs/model.md eq. 2 read literally) beta_inf > 1: the contact
   returns more tangential energy than it received, since dE_s/dt = f_s . v_s + (dk_s/dt)
   d_s^2 / 2 and k_s stiffens a stretched spring while the overlap grows (test 5 at e = 1
   measured a kinetic-energy GAIN of 0.25 % steel, 0.9 % polyethylene).  cratersim therefore

@@ -1,4 +1,4 @@
-"""Head-on elastic collision of two identical Hertz spheres against Hertz theory (model.md sec. 2).
+"""Head-on elastic collision of two identical Hertz spheres against Hertz theory (docs/model.md sec. 2).
 
 Theory (physics_scenes.hertz_theory) is derived from energy conservation of the Hertz
 spring, not taken from the simulator; the closed forms in cratersim.physics.contact are

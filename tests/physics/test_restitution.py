@@ -1,4 +1,4 @@
-"""Realised coefficient of restitution of the two dashpot calibrations (model.md sec. 2).
+"""Realised coefficient of restitution of the two dashpot calibrations (docs/model.md sec. 2).
 
 * calibrated: the Hertz contact must rebound with exactly the epsilon asked for, at any speed;
 * paper (eq. 8, exact only for a linear spring): the Hertz contact rebounds with

@@ -1,4 +1,4 @@
-"""The Coulomb slider converges in dt (model.md sec. 2).
+"""The Coulomb slider converges in dt (docs/model.md sec. 2).
 
 Two quartz grains (R 1 mm) meet at 78 m/s, 30 degrees off the line of centres, e = 0.9,
 mu = 0.5: the contact slides, then sticks (chi = (7/2) mu (1 + e) v_n / u_t = 5.8 > 1), so the

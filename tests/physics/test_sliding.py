@@ -1,4 +1,4 @@
-"""A sphere sliding on the floor: Coulomb friction, then rolling (model.md sec. 2, slider).
+"""A sphere sliding on the floor: Coulomb friction, then rolling (docs/model.md sec. 2, slider).
 
 Rigid-body theory for a sphere (I = 2/5 m r^2) launched with speed v0 and no spin on a
 floor with friction mu: while it slides, dv/dt = -mu g and r domega/dt = (5/2) mu g; it
@@ -121,7 +121,7 @@ def test_grain_rests_on_floor(wall_e, dt):
 def test_coulomb_bound(case):
     """|f_t| <= mu f_n for the floor contact at every step, the initial forces included.
 
-    The slider (model.md sec. 2) bounds the tangential force the contact transmits.  f_n is
+    The slider (docs/model.md sec. 2) bounds the tangential force the contact transmits.  f_n is
     taken as the larger of the total normal force and its elastic part (4/3) E* sqrt(r) d^1.5
     (the digest caps the elastic parts), so only a violation under either reading fails.
     "settled-then-nudged" gives a resting grain 1 mm/s, slow enough that the contact sticks.
