@@ -86,14 +86,22 @@ def _load(deck_path: Path, sets: List[str]):
 @app.command()
 def check(deck: Path = typer.Argument(..., help="deck file (TOML)"),
           set_: List[str] = typer.Option([], "--set", help=SET_HELP),
+          measure: Optional[bool] = typer.Option(
+              None, "--measure/--no-measure",
+              help="time a piece of the deck's scene now even if a run recorded a rate / never "
+                   "(default: only without a recorded rate)"),
+          json_: bool = typer.Option(False, "--json", help="print the plan as one JSON object, nothing else"),
+          threads: Optional[int] = typer.Option(None, "--threads", help="predict for this many numba threads "
+                                                                      "(default: all cores)"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="print only errors")):
-    """Validate a deck; print the resolved deck and what it implies (time scales, dt, memory)."""
-    con = _setup(None, quiet)
+    """Validate a deck; print the resolved deck and what it implies (time scales, dt, memory,
+    wall time at a rate of this machine, and where that rate came from)."""
+    con = _setup(threads, quiet or json_)
 
     def go():
         from .checkdeck import report
         d, text = _load(deck, set_)
-        report(d, text, con)
+        report(d, text, con, measure=measure, as_json=json_)
     run_guarded(go)
 
 

@@ -49,6 +49,8 @@ class Runner:
         self._t_wall0 = _time.monotonic()
         self.chunk = 16
         self.ps_rate = 0.0
+        # this run's rate, recorded for `cratersim check` when the stage ends (rates.py)
+        self.rate_stats = dict(start=None, step0=0, kernel=0.0, wall=0.0, steps=0)
         # seconds of work per advance() call; under MPI each call ends with a gather of all
         # grains to every rank (100k grains on 2 ranks: 0.24 s, some 15 steps), so calls are
         # made 10 s long there (outputs and checkpoints still end them on schedule)
@@ -68,7 +70,32 @@ class Runner:
     def __exit__(self, *exc):
         for sig, h in self._old.items():
             signal.signal(sig, h)
+        if exc[0] is None:
+            self._record_rate()
         return False
+
+    def _tally(self, w: float):
+        """After each advance (w: its seconds): the first holds the priming and any compilation
+        and is left out of the recorded rate."""
+        st = self.rate_stats
+        if st["start"] is None:
+            st["start"], st["step0"] = _time.perf_counter(), self.sim.step
+        else:
+            st["kernel"] += w
+
+    def _record_rate(self):
+        """A stage that ran to its end (not stopped at --until) records its particle-steps per
+        second on this machine (rates.py); a failure costs a warning, never the run."""
+        st, sim = self.rate_stats, self.sim
+        if st["start"] is None or (self.until is not None and sim.time >= self.until - 0.5 * sim.dt):
+            return
+        st["wall"] = _time.perf_counter() - st["start"]
+        st["steps"] = sim.step - st["step0"]
+        try:
+            from ..rates import record_run
+            record_run(self)
+        except Exception as exc:  # noqa: BLE001 - the run's results come first
+            self.console.warn(f"this run's rate was not recorded ({type(exc).__name__}: {exc})")
 
     def _on_signal(self, signum, frame):
         self.interrupted = signal.Signals(signum).name
@@ -152,6 +179,7 @@ class Runner:
                 w0 = _time.perf_counter()
                 sim.advance(nsteps)
                 w = _time.perf_counter() - w0
+                self._tally(w)
                 p["steps_run"] += nsteps
                 # adapt the chunk so that one call takes about a quarter of a second
                 if w > 0:

@@ -1,0 +1,185 @@
+"""`cratersim check`'s prediction: a rate of this machine (recorded by a finished run, else
+measured now, else a nominal constant said to be one), --json as one consistent object, a
+damaged rates file costs a warning, never the check."""
+import json
+import math
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from _decks import TINY_BED
+
+EXE = [sys.executable, "-m", "cratersim.cli"]
+FIELDS = {"stage", "grains", "dt", "adaptive", "steps", "particle_steps", "predicted_s", "rate", "rate_source"}
+
+
+def run(*args, rates, cwd=None):
+    env = dict(os.environ, CRATERSIM_RATES=str(rates))
+    return subprocess.run(EXE + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, env=env,
+                          timeout=600)
+
+
+def entry(**kw):
+    e = dict(rate=1.234e6, kernel_rate=1.5e6, grains=200, steps=5000, wall_s=3.0, threads=1, ranks=1,
+             friction=True, stage="deposit", host=socket.gethostname(), date="2026-12-20T10:00:00+00:00",
+             version="0.1.0")
+    e.update(kw)
+    return e
+
+
+@pytest.fixture
+def deck(tmp_path):
+    p = tmp_path / "bed.toml"
+    p.write_text(TINY_BED)
+    return p
+
+
+def table(stdout):
+    """{quantity: value} of the derived table, its wrapped cells joined; asserts 80 columns."""
+    rows, key = {}, None
+    for line in stdout.split("derived", 1)[1].splitlines():
+        assert len(line) <= 80, line
+        if not line.startswith("│"):
+            continue
+        q, v = (c.strip() for c in line.strip("│").split("│"))
+        if q:
+            key = q
+            rows[key] = v
+        else:
+            rows[key] += " " + v
+    return rows
+
+
+def check_json(deck, rates, *extra):
+    r = run("check", deck, "--json", "--threads", "1", *extra, rates=rates)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert len(lines) == 1, r.stdout  # one object, nothing else
+    js = json.loads(lines[0])
+    assert isinstance(js, dict) and FIELDS <= set(js), js
+    return js, r.stderr
+
+
+def consistent(js):
+    assert js["particle_steps"] == js["steps"] * js["grains"]
+    assert math.isclose(js["predicted_s"], js["particle_steps"] / js["rate"], rel_tol=1e-12)
+    assert js["rate"] > 0 and js["dt"] > 0 and js["steps"] > 0
+
+
+def test_json_recorded_rate_of_this_host_and_thread_count(deck, tmp_path):
+    rates = tmp_path / "rates.json"
+    runs = [entry(),
+            entry(rate=9e9, host="elsewhere"),               # another machine
+            entry(rate=8e9, threads=7),                      # another thread count
+            entry(rate=7e9, stage="impact"),                 # another stage
+            entry(rate=6e9, friction=False),                 # frictionless
+            entry(rate=5e9, ranks=2),                        # under mpiexec
+            entry(rate=4e9, grains=20)]                      # far smaller than the deck
+    rates.write_text(json.dumps({"version": 1, "runs": runs}))
+    js, err = check_json(deck, rates)
+    assert js["rate_source"] == "recorded", js
+    assert js["rate"] == 1.234e6
+    assert js["stage"] == "deposit" and js["grains"] == 200 and js["friction"] is True
+    assert "last run on this host 2026-12-20 10:00" in js["rate_detail"]
+    consistent(js)
+    assert "warning" not in err
+    r = run("check", deck, "--threads", "1", rates=rates)
+    rows = table(r.stdout)
+    assert rows["rate"] == ("1.23e+06 particle-steps/s: last run on this host 2026-12-20 10:00 UTC: deposit of "
+                            "200 grains, 5000 steps, 1 thread"), rows
+    assert rows["particle-steps"] == f"{js['particle_steps']:.3g}"
+    assert rows["predicted wall time"].split(" at most")[0] in (f"{js['predicted_s']:.3g} s",
+                                                                f"{js['predicted_s'] / 60:.3g} min")
+
+
+def test_nearest_grain_count_then_newest(deck, tmp_path):
+    rates = tmp_path / "rates.json"
+    runs = [entry(rate=2e6, grains=1000, date="2026-12-21T10:00:00+00:00"),
+            entry(rate=3e6, grains=210, date="2026-12-19T10:00:00+00:00"),
+            entry(rate=4e6, grains=190, date="2026-12-20T10:00:00+00:00")]
+    rates.write_text(json.dumps({"version": 1, "runs": runs}))
+    js, _ = check_json(deck, rates)
+    assert js["rate"] == 4e6, js  # 210 and 190 are as near to 200: the newer of the two
+
+
+def test_no_record_no_measure_is_nominal_and_says_so(deck, tmp_path):
+    from cratersim.checkdeck import NOMINAL_RATE
+    rates = tmp_path / "absent.json"
+    js, err = check_json(deck, rates, "--no-measure")
+    assert js["rate_source"] == "nominal" and js["rate"] == NOMINAL_RATE[True]
+    assert "nominal, not measured" in js["rate_detail"]
+    consistent(js)
+    assert "warning" not in err
+    assert not rates.exists()  # check never writes the rates file
+    r = run("check", deck, "--threads", "1", "--no-measure", rates=rates)
+    assert r.returncode == 0, r.stderr
+    rows = table(r.stdout)
+    assert rows["rate"].startswith("1.3e+07 particle-steps/s: nominal, not measured"), rows
+    assert rows["predicted wall time"].endswith("at most, 1 thread (start-up apart)"), rows
+
+
+def test_no_record_measures_the_decks_scene(deck, tmp_path):
+    rates = tmp_path / "absent.json"
+    js, _ = check_json(deck, rates)
+    assert js["rate_source"] == "measured", js
+    assert "measured now: 200 grains" in js["rate_detail"] and "1 thread" in js["rate_detail"]
+    consistent(js)
+    steps = int(js["rate_detail"].split(" grains, ")[1].split(" steps")[0])
+    assert steps >= 200
+
+
+def test_measure_overrides_a_record(deck, tmp_path):
+    rates = tmp_path / "rates.json"
+    rates.write_text(json.dumps({"version": 1, "runs": [entry()]}))
+    js, _ = check_json(deck, rates, "--measure")
+    assert js["rate_source"] == "measured" and js["rate"] != 1.234e6
+
+
+@pytest.mark.parametrize("content", ["{not json", '{"runs": 3}', "[1, 2]", "\xff\xfe"])
+def test_damaged_rates_file_warns_and_measures(deck, tmp_path, content):
+    rates = tmp_path / "rates.json"
+    rates.write_bytes(content.encode("latin-1"))
+    js, err = check_json(deck, rates)
+    assert js["rate_source"] == "measured", js
+    assert "warning" in err and str(rates) in err
+    assert "Traceback" not in err
+    consistent(js)
+    js, err = check_json(deck, rates, "--no-measure")
+    assert js["rate_source"] == "nominal" and "warning" in err
+
+
+def test_malformed_entries_are_skipped_the_rest_used(deck, tmp_path):
+    rates = tmp_path / "rates.json"
+    runs = [{"rate": "fast"}, entry(rate=-1.0), 7, entry(rate=2.5e6)]
+    rates.write_text(json.dumps({"version": 1, "runs": runs}))
+    js, err = check_json(deck, rates, "--no-measure")
+    assert js["rate_source"] == "recorded" and js["rate"] == 2.5e6
+    assert "3 malformed entries ignored" in " ".join(err.split())
+
+
+def test_bad_deck_exits_2_under_json_with_the_message_on_stderr(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text(TINY_BED.replace("count = 200", "count = -5"))
+    r = run("check", p, "--json", rates=tmp_path / "r.json")
+    assert r.returncode == 2
+    assert r.stdout == ""
+    assert "particles.count" in r.stderr and "Traceback" not in r.stderr
+    r = run("check", tmp_path / "nope.toml", "--json", rates=tmp_path / "r.json")
+    assert r.returncode == 2 and r.stdout == "" and "no such deck file" in r.stderr
+
+
+def test_deposit_steps_count_fall_ramp_and_final_settling(deck, tmp_path):
+    from cratersim.deck import load_deck_any
+    from cratersim.checkdeck import plan_run
+    from cratersim.stages.deposit import plan
+    d, _ = load_deck_any(deck, [])
+    pr = plan_run(d)
+    assert pr["steps_fall"] == math.ceil(d.time.end / plan(d)["limits_fall"].dt)
+    assert pr["steps"] == pr["steps_fall"] + pr["steps_ramp"]
+    # two ramp stages of 4 ms at 1e8 -> 1e9 Pa: each at least 4 ms / the fall's dt steps
+    assert pr["steps_ramp"] >= 2 * math.ceil(0.004 / plan(d)["limits_fall"].dt)
+    d2, _ = load_deck_any(deck, ["deposit.youngs_modulus=1.0e9"])  # no softening: no ramp
+    assert plan_run(d2)["steps_ramp"] == 0
