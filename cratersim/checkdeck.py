@@ -18,7 +18,7 @@ import time as _time
 
 #: nominal particle-steps/s, used only when no rate of this machine can be had (said so): 2
 #: threads, the 25k settled bed of bench/bed_throughput.py on the 2-core development machine,
-#: 2026-12-15 (1.3e7 to 1.5e7 with friction)
+#: the lower end with friction (the measurement: docs/performance.md)
 NOMINAL_RATE = {True: 1.3e7, False: 3.0e7}
 #: the largest piece of the scene check times
 MEASURE_GRAINS = 20000
