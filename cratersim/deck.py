@@ -86,6 +86,10 @@ class Time(_M):
     dt: Union[float, Literal["auto"]] = Field("auto", description="time step (s) or 'auto'")
     safety: float = Field(0.2, gt=0, le=1, description="dt = safety * min(Rayleigh time, Hertz contact time / 5)")
     end: float = Field(0.5, gt=0, description="simulated time to run this stage (s)")
+    adaptive: bool = Field(True, strict=True,
+                           description="with dt = 'auto', in an impact: the step follows the largest closing speed of "
+                                       "the contacts present (every 8 steps; down at once, up by at most 1.2 x a "
+                                       "change, never above safety x the Rayleigh time); false: fixed for the stage")
 
     @field_validator("dt")
     @classmethod

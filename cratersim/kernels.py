@@ -31,10 +31,15 @@ Conventions
 Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
 6 flags: & 1 MPI ghosts and external rebuild control (rebuild only when ip[8] is set),
 & 2 one thread (the pair pass runs its rows in order, no cross slots), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
-after LIST_FULL / CAND_FULL, 10 the cells' slowest axis, 11 steps since the last list build (counter).
+after LIST_FULL / CAND_FULL, 10 the cells' slowest axis, 11 steps since the last list build (counter),
+12 steps since the adaptive time step last looked at the closing speeds (counter, DT_*).
 Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
 7..9 box lengths, 10 max overlap fraction, 11 the grains' one material + 1 (or 0), 12 the
-deck's skin (the largest the adaptive skin takes; 0: the skin stays fp_[2], see SKIN_*).
+deck's skin (the largest the adaptive skin takes; 0: the skin stays fp_[2], see SKIN_*),
+13..18 the adaptive time step (DT_*): 13 the largest dt, safety x the Rayleigh time (0: dt stays
+fp_[0]), 14..16 the prefactors P of dt = P v^(-1/5) (safety x t_Hertz(v) / 5) for grain-grain,
+grain-wall and grain-body contacts, 17 the dt chosen by the last look (under MPI: this rank's
+target, which the engine reduces over the ranks), 18 spare.
 """
 from __future__ import annotations
 
@@ -94,6 +99,10 @@ BAD_VALUE = 3
 OVERLAP = 4
 CROSS_FULL = 5
 WALL_FULL = 6
+DT_CHANGE = 7  # the adaptive time step changed dt (fp_[17]): the caller rebases time and sets it
+
+NFP = 19  # entries of fp_ (Simulation, checkpoints)
+NIP = 13  # entries of ip
 
 # wall planes: index -> (axis, side) ; side 0: plane at 0 with normal +axis; side 1: plane at L, normal -axis
 
@@ -1584,15 +1593,102 @@ def _max_of(a):
     return m
 
 
+# The adaptive time step (time.adaptive, with time.dt = "auto"): every DT_EVERY steps (a step
+# counter, ip[12]) advance takes the largest closing speed v over the contacts that are there or
+# about to be (_closing: the listed grain pairs, the grains with a wall slot toward the walls
+# they are near, each large body's candidates; grains in free flight with no listed partner do
+# not count) and the step that speed needs, target = min(safety t_R, safety t_Hertz(v) / 5)
+# (solver.time_step's rule, t_Hertz = C v^(-1/5) for each kind of contact), and dt_rule moves dt
+# toward it: down to it at once, up by at most DT_GROW a look, never above safety t_R; changes
+# under DT_HYST are not made (no churn).  The look counts steps, never list builds (their steps
+# differ between rank counts) or time, and comes before a step's closing kick, where a chunk
+# boundary makes no difference: the dt sequence depends on the state and the step count only.
+# A change ends the call after that step's closing kick (status DT_CHANGE, the new dt in
+# fp_[17]): the caller rebases the time (t = t0 + (step - step0) dt) and goes on with it.
+DT_EVERY = 8
+DT_GROW = 1.2
+DT_HYST = 0.02
+DT_VFLOOR = 0.01  # m/s: the closing speed taken when nothing closes faster (dt defined at rest)
+
+
+@njit(**JIT)
+def dt_rule(dt, target, dtmax):
+    """The adaptive step's next dt from the current one and the target (the step the fastest
+    closing contact needs, at most dtmax): shrink to the target at once, grow toward it by at
+    most DT_GROW, never above dtmax; a change under DT_HYST of dt is not made.  The MPI engine
+    calls it with the ranks' least target, the serial loop with its own: the same arithmetic."""
+    if target < (1.0 - DT_HYST) * dt:
+        return target
+    if target > (1.0 + DT_HYST) * dt and dt < dtmax:
+        return min(target, DT_GROW * dt, dtmax)
+    return dt
+
+
+@njit(parallel=True, **JIT, no_cpython_wrapper=True)
+def _closing(pos, vel, rad, nstart, nj, wnum, wgrain, bpos, bvel, brad, bstart, bcand, fp_, ip):
+    """The adaptive step's target dt: min(fp_[13], P_k v_k^(-1/5)) over the kinds of contact k
+    (grain-grain, grain-wall, grain-body; P in fp_[14..16]), v_k the largest closing speed
+    -(v_j - v_i) . n_ij over the listed pairs of that kind (at least DT_VFLOOR).  A large body's
+    own speed counts as a closing speed of its contacts: it meets the grains ahead of it at that
+    speed (and before its first contact, with no candidate yet, the impact is resolved for U).
+    Max is order independent: the parallel reductions give the same value on any thread count."""
+    n = pos.shape[0]
+    vg = 0.0
+    for i in prange(n):
+        u = np.uint64(i)  # (unsigned: see pair_forces)
+        c = 0.0
+        for k in range(nstart[u], nstart[u + 1]):
+            j = np.uint64(nj[k])
+            dx = pos[j, 0] - pos[u, 0]
+            dy = pos[j, 1] - pos[u, 1]
+            dz = pos[j, 2] - pos[u, 2]
+            w = (vel[u, 0] - vel[j, 0]) * dx + (vel[u, 1] - vel[j, 1]) * dy + (vel[u, 2] - vel[j, 2]) * dz
+            if w > 0.0:
+                c = max(c, w / math.sqrt(dx * dx + dy * dy + dz * dz))
+        vg = max(vg, c)
+    mask = ip[5]
+    vw = 0.0
+    if mask != 0:
+        reach = fp_[2]
+        for q in prange(wnum[0]):
+            g = np.uint64(wgrain[q])
+            c = 0.0
+            for a in range(3):
+                if (mask & (1 << (2 * a))) != 0 and pos[g, a] - rad[g] < reach:
+                    c = max(c, -vel[g, a])
+                if (mask & (2 << (2 * a))) != 0 and fp_[7 + a] - pos[g, a] - rad[g] < reach:
+                    c = max(c, vel[g, a])
+            vw = max(vw, c)
+    nb = bpos.shape[0]
+    vb = 0.0
+    for b in range(nb):
+        vb = max(vb, math.sqrt(bvel[b, 0] ** 2 + bvel[b, 1] ** 2 + bvel[b, 2] ** 2))
+        for k in range(bstart[b], bstart[b + 1]):
+            gi = bcand[k]
+            dx = bpos[b, 0] - pos[gi, 0]
+            dy = bpos[b, 1] - pos[gi, 1]
+            dz = bpos[b, 2] - pos[gi, 2]
+            w = (vel[gi, 0] - bvel[b, 0]) * dx + (vel[gi, 1] - bvel[b, 1]) * dy + (vel[gi, 2] - bvel[b, 2]) * dz
+            if w > 0.0:
+                vb = max(vb, w / math.sqrt(dx * dx + dy * dy + dz * dz))
+    t = min(fp_[13], fp_[14] * max(vg, DT_VFLOOR) ** -0.2)
+    if mask != 0:
+        t = min(t, fp_[15] * max(vw, DT_VFLOOR) ** -0.2)
+    if nb > 0:
+        t = min(t, fp_[16] * max(vb, DT_VFLOOR) ** -0.2)
+    return t
+
+
 # the kernels advance takes as arguments (after nsteps, resume), in its order, and their return
 # types (precompile builds advance's signature from these before the kernels are compiled)
 BY_POINTER = ("integrate", "rebuild", "pair_forces", "body_forces", "_max_of", "_kick_bodies", "_pair_block", "_cross_eval",
               "_wall_slots", "scan_pairs", "_copy_rows", "_permute_vec", "_permute_sca", "_permute_int",
-              "_transfer_history")
+              "_transfer_history", "_closing")
 POINTER_RETURNS = {"integrate": "float64", "rebuild": "int64", "pair_forces": "float64",
                    "body_forces": "none", "_max_of": "float64", "_kick_bodies": "none", "_pair_block": "none", "_cross_eval": "none",
                    "_wall_slots": "none", "scan_pairs": "none", "_copy_rows": "none", "_permute_vec": "none",
-                   "_permute_sca": "none", "_permute_int": "none", "_transfer_history": "none"}
+                   "_permute_sca": "none", "_permute_int": "none", "_transfer_history": "none",
+                   "_closing": "float64"}
 
 
 def pointer_kernels() -> tuple:
@@ -1603,7 +1699,7 @@ def pointer_kernels() -> tuple:
 @njit(**_without_nrt(), **JIT)
 def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _max_of_,
             _kick_bodies_, _pair_block_, _cross_eval_, _wall_slots_, scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_,
-            _permute_int_, _transfer_history_,
+            _permute_int_, _transfer_history_, _closing_,
             pos, vel, omg, frc, trq, rad, mass, invm, invI, mat, pid, own, xref, wnum, wslot, wgrain, whist, fdw, tdw, acc, ovl, disp2,
             dv, dw,
             nstart, nj, hist, trs, trk, xk, xr, xc, colf, colt, batg, bato, bent, bsum,
@@ -1621,6 +1717,9 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
 
     resume=1: the previous call stopped after the drift of a step because a list was full;
     this call finishes that step first (rebuild, forces, kick).
+    With fp_[13] > 0 the adaptive time step (DT_*) looks at the closing speeds every DT_EVERY
+    steps; a change of dt ends the call after that step (status DT_CHANGE, the dt in fp_[17];
+    under MPI, ip[6] & 1, the look only leaves this rank's target there: the engine decides).
     info receives diagnostics on a stop: [particle index, value].
     """
     dt = fp_[0]
@@ -1758,6 +1857,20 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             break
         done += 1
         ip[11] += 1
+        # the adaptive time step's look (DT_*), before the closing kick wherever a call ends
+        newdt = False
+        if fp_[13] > 0.0:
+            ip[12] += 1
+            if ip[12] >= DT_EVERY:
+                ip[12] = 0
+                target = _closing_(pos, vel, rad, nstart, nj, wnum, wgrain, bpos, bvel, brad, bstart, bcand, fp_, ip)
+                if (ip[6] & 1) != 0:
+                    fp_[17] = target  # the engine takes the least over the ranks
+                else:
+                    nd = dt_rule(dt, target, fp_[13])
+                    if nd != dt:
+                        fp_[17] = nd
+                        newdt = True
         # stability guard: overlap beyond the limit (m: the largest over all contacts), or a
         # non-finite value
         bad = False
@@ -1765,7 +1878,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             for d in range(3):
                 if not (math.isfinite(bpos[b, d]) and math.isfinite(bvel[b, d]) and math.isfinite(bfrc[b, d])):
                     bad = True
-        stop = m > lim or not (m == m) or bad
+        stop = m > lim or not (m == m) or bad or newdt
         if done < nsteps and not stop:
             owed = True  # the closing kick goes with the next step's kick and drift
             continue
@@ -1785,6 +1898,9 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         if bad:
             info[0] = -1
             status = BAD_VALUE
+            break
+        if newdt:
+            status = DT_CHANGE
             break
     return done, status
 

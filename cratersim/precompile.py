@@ -49,7 +49,7 @@ _LOCAL = {"over": ("int64", 1), "old_start": ("int64", 1), "old_j": ("int32", 1)
 # bench/startup.py prints each kernel's time in the two processes (from CRATERSIM_PRECOMPILE_LOG);
 # the measured splits: docs/performance.md.
 HELPER_KERNELS = ("advance", "_kick_bodies", "_wall_slots", "scan_pairs", "_permute_vec", "_permute_sca",
-                  "_permute_int", "rebuild")
+                  "_permute_int", "rebuild", "_closing")
 MAIN_KERNELS = ("_cross_eval", "_pair_block", "pair_forces", "body_forces", "elastic_energy", "integrate", "_copy_rows",
                 "_transfer_history", "_max_of")
 

@@ -120,6 +120,31 @@ def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
     return StepLimits(tR, tc, v_max, s * tc / 5, f"Hertz contact time at {v_max:.3g} m/s", s)
 
 
+def follows_flow(deck) -> bool:
+    """Whether the deck's time step follows the flow (time.adaptive, with time.dt = "auto")."""
+    return deck.time.dt == "auto" and bool(deck.time.adaptive)
+
+
+def adaptive_limits(deck, tables: Tables, grain_mat: int, rmin: float,
+                    body: tuple[float, float, int] | None = None) -> tuple[float, float, float, float]:
+    """fp[13:17] of the adaptive time step (kernels.DT_*): the largest dt, safety x t_Rayleigh, and
+    the prefactors P of dt = P v^(-1/5) = safety x t_Hertz(v) / 5 for grain-grain, grain-wall
+    and (with a body (rb, mb, material)) grain-body contacts at closing speed v: time_step's
+    rule, at the closing speed the kernel measures.  The walls' P: the grain against a wall of
+    the walls' material (rigid without one), which time_step does not take (its speed is U)."""
+    g = grain_mat
+    s = deck.time.safety
+    tR = rayleigh_time(rmin, tables.rho[g], tables.E[g], tables.nu[g])
+    m = 4.0 / 3.0 * math.pi * rmin ** 3 * tables.rho[g]
+    p_gg = s * hertz_contact_time(m / 2, rmin / 2, tables.est[g, g], 1.0) / 5.0
+    p_gw = s * hertz_contact_time(m, rmin, tables.estw[g], 1.0) / 5.0
+    p_gb = 0.0
+    if body is not None:
+        rb, mb, bm = body
+        p_gb = s * hertz_contact_time(m * mb / (m + mb), rmin * rb / (rmin + rb), tables.est[g, bm], 1.0) / 5.0
+    return s * tR, p_gg, p_gw, p_gb
+
+
 #: kernel statuses that ask for larger arrays, and the State method that makes room
 CAPACITY = {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross", K.WALL_FULL: "grow_walls"}
 
@@ -163,8 +188,8 @@ class Simulation:
         nz = max(1, int(grid_top // cell_size))
         self.grid = (nx, ny, nz)
         self.state = State(n, nb, tangent, nx * ny * nz)
-        self.fp = np.zeros(13)
-        self.ip = np.zeros(12, np.int64)
+        self.fp = np.zeros(K.NFP)
+        self.ip = np.zeros(K.NIP, np.int64)
         self.ip[10] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
         self.fp[1] = deck.gravity.g
         self.fp[3] = max(L[0] / nx, L[1] / ny, grid_top / nz)
@@ -192,6 +217,16 @@ class Simulation:
     def set_dt(self, dt: float):
         self.dt = float(dt)
         self.fp[0] = self.dt
+
+    def set_adaptive(self, limits: tuple[float, float, float, float] | None):
+        """The adaptive time step (kernels.DT_*) with adaptive_limits' (safety t_R, P_gg, P_gw,
+        P_gb), from the current dt on; None: dt stays as set_dt sets it."""
+        self.fp[13:17] = limits if limits is not None else 0.0
+        self.fp[17] = 0.0
+
+    @property
+    def adaptive(self) -> bool:
+        return bool(self.fp[13] > 0.0)
 
     def set_skin(self, skin_abs: float, adaptive: bool | None = None):
         """The Verlet skin (m); adaptive (default: the deck's neighbour.adaptive): the list
@@ -244,6 +279,12 @@ class Simulation:
             self.step += done
             if st == K.OK:
                 return done_total
+            if st == K.DT_CHANGE:
+                # the adaptive step changed dt after the step just done: fewer steps than asked,
+                # so that the caller aims at its targets with the new dt
+                self.rebase_time()
+                self.set_dt(self.fp[17])
+                return done_total
             if st in CAPACITY:
                 grow_for(s, st, self.ip[9])
                 resume = 2 if resume == 2 else 1
@@ -252,6 +293,8 @@ class Simulation:
             self._raise_instability(st)
 
     def advance(self, nsteps: int) -> int:
+        """Up to nsteps steps; returns the steps done: fewer where the adaptive time step
+        changed dt (after that step: the time rebased, self.dt the new step)."""
         if not self.primed:
             self.prime()
         from .parallel.comm import world

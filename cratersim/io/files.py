@@ -237,7 +237,12 @@ def _load_state(g, deck):
         # written before the adaptive skin (ip[11] steps since the last build, fp[12] the
         # deck's skin): its skin stays as it was
         sim.ip = np.concatenate([sim.ip, np.zeros(12 - sim.ip.shape[0], np.int64)])
-        sim.fp = np.concatenate([sim.fp, np.zeros(13 - sim.fp.shape[0])])
+        sim.fp = np.concatenate([sim.fp, np.zeros(max(0, 13 - sim.fp.shape[0]))])
+    from .. import kernels as K
+    if sim.ip.shape[0] < K.NIP or sim.fp.shape[0] < K.NFP:
+        # written before the adaptive time step (ip[12], fp[13:19]): zeros, dt stays as it was
+        sim.ip = np.concatenate([sim.ip, np.zeros(max(0, K.NIP - sim.ip.shape[0]), np.int64)])
+        sim.fp = np.concatenate([sim.fp, np.zeros(max(0, K.NFP - sim.fp.shape[0]))])
     sim.grid = tuple(int(x) for x in sim.ip[0:3])
     sim.info = np.zeros(2)
     npair = int(g["nj"].shape[0])
@@ -268,7 +273,6 @@ def _load_state(g, deck):
         sim.ip[8] = 1
     st.bstart[...] = g["bstart"][...]
     st.bcand[:ncand] = g["bcand"][...]
-    from .. import kernels as K
     # the threaded pair pass's cross slots, from the saved list (as a rebuild makes them)
     while (need := K._cross_slots(st.nstart, st.nj, n, st.bsum, st.trs, st.xk, st.xr)) > st.cross_cap:
         st.grow_cross(int(need))

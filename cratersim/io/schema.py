@@ -17,7 +17,8 @@ Impact output only:
     /impact       attrs: velocity U, angle (deg), radius a, mass m_p, density, material, g,
                   surface_height (pre-impact surface z), impact_point (x, y), bulk_density rho_t,
                   grain_radius, t_contact (first projectile contact, s; nan if none), bed_file
-    /projectile   time (P,), pos (P,3), vel (P,3), force (P,3)
+    /projectile   time (P,), pos (P,3), vel (P,3), force (P,3), dt (P,) the time step and step (P,)
+                  the step count at each row (time.adaptive: dt(t))
     /ejecta       launch_time (N,) nan = never ejected, launch_pos (N,3), launch_vel (N,3),
                   initial_pos (N,3)  [attr surface_level: the crossing height used]
     /escaped      id (M,), time (M,), pos (M,3), vel (M,3)  grains that left the domain

@@ -216,7 +216,9 @@ class Engine:
         self.fp[0] = sim.fp[0]
         self.fp[1] = sim.fp[1]
         self.fp[10] = sim.fp[10]
+        self.fp[13:17] = sim.fp[13:17]  # the adaptive time step's limits (kernels.DT_*)
         self.ip[3:6] = sim.ip[3:6]
+        self.ip[12] = sim.ip[12]  # its step counter
 
     # -- building the local state ----------------------------------------------------------
     def scatter(self):
@@ -322,6 +324,8 @@ class Engine:
         step = bound_advance(self._args())
         half_skin = 0.5 * float(self.fp[2])
         dt = float(self.fp[0])
+        adaptive = float(self.fp[13]) > 0.0
+        ndone = 0
         for _ in range(nsteps):
             done, status = step(1, 0)
             t0 = _time.perf_counter()
@@ -332,9 +336,13 @@ class Engine:
             d = _travel(s.disp2[: s.n], s.vel, dt) if s.n else 0.0
             for b in range(self.nb):
                 d = max(d, float(np.linalg.norm(s.bpos[b] - s.bxref[b]) + 2.0 * np.linalg.norm(s.bvel[b]) * dt))
-            flags = self.c.allreduce_max([float(status), d])
+            # the adaptive time step looked at its closing speeds this step (every rank at the same
+            # step, kernels.DT_EVERY): its target is the least over the ranks (-max of -target)
+            looked = adaptive and int(self.ip[12]) == 0
+            flags = self.c.allreduce_max([float(status), d, -float(self.fp[17]) if looked else -np.inf])
             self.comm_time += _time.perf_counter() - t0
             self.sim.step += 1
+            ndone += 1
             if flags[0] != 0:
                 self._fail(int(status))
             if flags[1] > half_skin:
@@ -342,8 +350,16 @@ class Engine:
                 self.migrate()
                 self.comm_time += _time.perf_counter() - t0
                 step = bound_advance(self._args())
+            if looked:
+                nd = float(K.dt_rule(dt, -float(flags[2]), float(self.fp[13])))
+                if nd != dt:  # as the serial loop: the call ends after this step, the time rebased
+                    self.sim.rebase_time()
+                    self.sim.set_dt(nd)
+                    self.fp[0] = nd
+                    break
+        self.sim.ip[12] = self.ip[12]
         self.gather()
-        return nsteps
+        return ndone
 
     def _fail(self, status):
         """Every rank learns which rank's guard fired and raises the same error."""

@@ -177,13 +177,15 @@ class Runner:
                 nsteps = max(1, int(round((nxt - sim.time) / sim.dt)))
                 nsteps = min(nsteps, self.chunk)
                 w0 = _time.perf_counter()
-                sim.advance(nsteps)
+                # (fewer steps where the adaptive time step changed dt: the next pass aims at
+                # the targets with the new dt)
+                done = sim.advance(nsteps)
                 w = _time.perf_counter() - w0
                 self._tally(w)
-                p["steps_run"] += nsteps
+                p["steps_run"] += done
                 # adapt the chunk so that one call takes about a quarter of a second
-                if w > 0:
-                    rate = nsteps / w
+                if w > 0 and done > 0:
+                    rate = done / w
                     self.ps_rate = rate * sim.state.n
                     self.chunk = int(min(max(1, rate * self.chunk_wall), 10 * self.chunk + 1))
                 for name, interval, h in self.hooks:

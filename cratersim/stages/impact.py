@@ -25,7 +25,7 @@ from ..errors import DeckError
 from ..io.files import Output, load_state, open_cratersim, save_state
 from ..physics.contact import hertz_peak_overlap
 from ..scene import make_simulation, material_names
-from ..solver import build_tables, time_step
+from ..solver import adaptive_limits, build_tables, follows_flow, time_step
 from ..parallel.comm import is_writer
 from .common import Runner
 
@@ -92,7 +92,10 @@ def refuse_impact(deck, ip):
                 f"projectile radii of bed around it), a smaller projectile.angle, or a bed in a wider box.")
     g = deck.particles.material
     refuse_stiff_dashpots(deck, [g] + ([pr.material] if pr.material != g else []))
-    refuse_static_load(deck, [(ip["tables"], ip["n"], rg, ip["limits"].dt, "the impact")])
+    # (the adaptive step may grow to safety x the Rayleigh time: the largest dt of the run)
+    lm = ip["limits"]
+    dt_top = lm.safety * lm.rayleigh if follows_flow(deck) else lm.dt
+    refuse_static_load(deck, [(ip["tables"], ip["n"], rg, max(lm.dt, dt_top), "the impact")])
     if deck.time.dt != "auto":
         _, _, rad = _bed_info(deck.impact.bed)
         rmin = float(rad.min())
@@ -180,6 +183,9 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
         s.set_wall_history(bs.wall_history())  # completed by that first rebuild
     s.xref[:] = bs.xref
     sim.set_dt(ip["limits"].dt)
+    if follows_flow(deck):  # from the step for U (the projectile's first contact), then the flow's
+        sim.set_adaptive(adaptive_limits(deck, ip["tables"], 0, float(bs.rad.min()),
+                                         body=(pr.radius, ip["m_p"], ip["pm"])))
     _refuse_start(deck, sim)
     n = s.n
     names = material_names(deck)
@@ -195,8 +201,9 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
               launch_vel=np.full((n, 3), np.nan), initial_pos=sim.by_id("pos"))
     esc = dict(flag=np.zeros(n, np.int8))
     progress = dict(t_contact=None, wall_start=_time.time(), surface_level=surf)
+    follow = ", then following the flow (time.adaptive)" if sim.adaptive else ""
     console.print(f"impact: {n} grains, projectile a = {pr.radius:g} m at {pr.velocity:g} m/s, "
-                  f"dt = {sim.dt:.3g} s ({ip['limits'].limit}), pi_2 = {ip['pi2']:.3g}")
+                  f"dt = {sim.dt:.3g} s ({ip['limits'].limit}{follow}), pi_2 = {ip['pi2']:.3g}")
     return _continue(sim, out, progress, deck, deck_text, Path(out_path), console, until, ej, esc)
 
 
@@ -260,7 +267,7 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
 
     def trajectory(r):
         out.append_rows("projectile", dict(time=sim.time, pos=s.bpos[0].copy(), vel=s.bvel[0].copy(),
-                                           force=s.bfrc[0].copy()))
+                                           force=s.bfrc[0].copy(), dt=sim.dt, step=np.int64(sim.step)))
 
     runner.add_hook("ejecta", interval, ejecta)
     runner.add_hook("trajectory", runner.energy_dt, trajectory)

@@ -71,7 +71,7 @@ def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bi
         g["fp"] = fp[:12]
     with h5py.File(tmp_path / "s.h5", "r") as f:
         back = load_state(f["state"], sim.deck)
-    assert back.ip.shape[0] == 12 and int(back.ip[10]) == 1
+    assert back.ip.shape[0] == 13 and int(back.ip[10]) == 1  # (ip[11], ip[12]: the adaptive skin and step)
     sim.advance(150)
     back.advance(150)
     for name in ("pos", "vel", "omg"):
