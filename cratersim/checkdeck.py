@@ -177,6 +177,8 @@ def _deposit_piece(deck, pr):
     radii = pl["radii"][:m]
     place = getattr(scene, "initial_positions", None) or scene.place_grains  # by deposit.method where it exists
     pos = place(piece, m, radii)
+    if isinstance(pos, tuple):  # (positions, what the placement reports)
+        pos = pos[0]
     top = max(piece.box.size[2], float(pos[:, 2].max()) + 2 * deck.particles.radius)
     sim = scene.make_simulation(piece, pos, radii, tables=pl["tables_fall"], grid_top=top)
     sim.set_dt(pr["dt"])

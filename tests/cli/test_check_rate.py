@@ -71,13 +71,14 @@ def consistent(js):
 
 def test_json_recorded_rate_of_this_host_and_thread_count(deck, tmp_path):
     rates = tmp_path / "rates.json"
+    newer = dict(date="2026-12-21T10:00:00+00:00")  # each would win if it were eligible
     runs = [entry(),
-            entry(rate=9e9, host="elsewhere"),               # another machine
-            entry(rate=8e9, threads=7),                      # another thread count
-            entry(rate=7e9, stage="impact"),                 # another stage
-            entry(rate=6e9, friction=False),                 # frictionless
-            entry(rate=5e9, ranks=2),                        # under mpiexec
-            entry(rate=4e9, grains=20)]                      # far smaller than the deck
+            entry(rate=9e9, host="elsewhere", **newer),      # another machine
+            entry(rate=8e9, threads=7, **newer),             # another thread count
+            entry(rate=7e9, stage="impact", **newer),        # another stage
+            entry(rate=6e9, friction=False, **newer),        # frictionless
+            entry(rate=5e9, ranks=2, **newer),               # under mpiexec
+            entry(rate=4e9, grains=99, **newer)]             # under half the deck's grains
     rates.write_text(json.dumps({"version": 1, "runs": runs}))
     js, err = check_json(deck, rates)
     assert js["rate_source"] == "recorded", js
@@ -183,3 +184,68 @@ def test_deposit_steps_count_fall_ramp_and_final_settling(deck, tmp_path):
     assert pr["steps_ramp"] >= 2 * math.ceil(0.004 / plan(d)["limits_fall"].dt)
     d2, _ = load_deck_any(deck, ["deposit.youngs_modulus=1.0e9"])  # no softening: no ramp
     assert plan_run(d2)["steps_ramp"] == 0
+
+
+TINY_IMPACT = """
+[impact]
+bed = "bed.h5"
+[projectile]
+radius = 1.5e-3
+material = "projectile"
+velocity = 5.0
+[time]
+end = 0.002
+[output]
+interval = 0.001
+"""
+
+
+@pytest.fixture(scope="module")
+def bed_dir(tmp_path_factory):
+    d = tmp_path_factory.mktemp("bed")
+    (d / "bed.toml").write_text(TINY_BED)
+    (d / "impact.toml").write_text(TINY_IMPACT)
+    r = run("deposit", "bed.toml", "-o", "bed.h5", "-q", "--threads", "1", rates=d / "deposit_rates.json", cwd=d)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return d
+
+
+def test_impact_deck_measures_on_its_bed_file(bed_dir, tmp_path):
+    js, _ = check_json(bed_dir / "impact.toml", tmp_path / "absent.json")
+    assert js["stage"] == "impact" and js["grains"] == 200
+    assert js["rate_source"] == "measured" and "(the bed file, the projectile fired)" in js["rate_detail"]
+    consistent(js)
+    # an impact's recorded rate is not a deposit's
+    rates = tmp_path / "rates.json"
+    rates.write_text(json.dumps({"version": 1, "runs": [entry(stage="impact", rate=3.5e6), entry(rate=1e9)]}))
+    js, _ = check_json(bed_dir / "impact.toml", rates)
+    assert js["rate_source"] == "recorded" and js["rate"] == 3.5e6
+
+
+def test_column_of_a_large_bed_is_capped_and_whole(bed_dir, monkeypatch):
+    """The piece of a bed larger than MEASURE_GRAINS: a central column, no grain across its walls."""
+    import numpy as np
+    import cratersim.checkdeck as C
+    from cratersim.deck import load_deck_any
+    monkeypatch.chdir(bed_dir)
+    monkeypatch.setattr(C, "MEASURE_GRAINS", 80)
+    d, _ = load_deck_any(bed_dir / "impact.toml", [])
+    pr = C.plan_run(d)
+    sim, scene = C._impact_piece(d, pr)
+    s = sim.state
+    L = sim.deck.box.size
+    assert "central column" in scene and 20 < s.n <= 80
+    assert L[0] < d.box.size[0] and L[2] == d.box.size[2]
+    assert np.all(s.pos[:, 0] >= s.rad) and np.all(s.pos[:, 0] <= L[0] - s.rad)
+    assert np.all(s.pos[:, 1] >= s.rad) and np.all(s.pos[:, 1] <= L[1] - s.rad)
+    assert s.nb == 1 and s.bpos[0, 2] > float(np.max(s.pos[:, 2]))
+
+
+def test_a_run_of_under_half_the_grains_does_not_stand_for_the_deck(deck, tmp_path):
+    rates = tmp_path / "rates.json"
+    rates.write_text(json.dumps({"version": 1, "runs": [entry(rate=4e9, grains=99)]}))
+    js, _ = check_json(deck, rates, "--no-measure")
+    assert js["rate_source"] == "nominal", js
+    rates.write_text(json.dumps({"version": 1, "runs": [entry(rate=4e9, grains=100)]}))
+    js, _ = check_json(deck, rates, "--no-measure")
+    assert js["rate_source"] == "recorded" and js["rate"] == 4e9

@@ -65,8 +65,11 @@ def test_a_run_stopped_at_until_or_by_an_error_records_nothing(tmp_path, rates, 
     assert not rates.exists()
 
 
-def test_short_runs_are_not_recorded(tmp_path, rates):
-    r = _runner(tmp_path)  # MIN_WALL_S = 2 s: 100 steps of 60 grains take far less
+def test_runs_shorter_than_min_wall_are_not_recorded(tmp_path, rates, monkeypatch):
+    import cratersim.rates as R
+    assert R.MIN_WALL_S == 2.0
+    monkeypatch.setattr(R, "MIN_WALL_S", 1e9)
+    r = _runner(tmp_path)
     with r:
         r.run_until(100 * 2e-6)
     assert not rates.exists()
