@@ -12,7 +12,8 @@ stages/common.py):
 rate: particle-steps per second of wall time over the run's loop (kernels, outputs, energy
 budget, checkpoints), from the end of its first advance (which holds the priming and any
 compilation) to its end; kernel_rate: the same steps over the kernels' time alone.  Only runs
-with at least MIN_WALL_S of such time are recorded, the newest KEEP entries kept.  Nothing here
+with at least MIN_WALL_S of such time are recorded; a new entry replaces those of the same host,
+stage, friction, threads and ranks within a factor NEAR in grains; the newest KEEP are kept.  Nothing here
 may stop a run: a file that cannot be read or written costs a warning, never the run's result.
 """
 from __future__ import annotations
@@ -81,11 +82,23 @@ def _valid(r) -> bool:
     return ok
 
 
+def _supersedes(new: dict, old: dict) -> bool:
+    """new stands for old: the same host, stage, friction, threads and ranks, and grain counts
+    within a factor NEAR (so that many small runs, e.g. `cratersim verify`'s, do not push a
+    large one out of the file)."""
+    if any(new.get(k) != old.get(k) for k in ("host", "stage", "friction", "threads")):
+        return False
+    if int(new.get("ranks", 1)) != int(old.get("ranks", 1)):
+        return False
+    return abs(math.log(int(new["grains"]) / int(old["grains"]))) < math.log(NEAR)
+
+
 def record(entry: dict, path: Path | None = None) -> Path:
-    """Append entry (keeping the newest KEEP); a damaged file is replaced.  Raises OSError."""
+    """Append entry, dropping the runs it supersedes and keeping the newest KEEP; a damaged
+    file is replaced.  Raises OSError."""
     path = path or rates_path()
     runs, _ = load(path)
-    runs = (runs + [entry])[-KEEP:]
+    runs = ([r for r in runs if not _supersedes(entry, r)] + [entry])[-KEEP:]
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     tmp.write_text(json.dumps({"version": VERSION, "runs": runs}, indent=1) + "\n")

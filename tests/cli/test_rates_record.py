@@ -96,10 +96,27 @@ def test_record_keeps_the_newest_and_replaces_a_damaged_file(rates):
     R.record(dict(e, steps=0))
     assert [x["steps"] for x in _read(rates)] == [0]
     for k in range(1, R.KEEP + 5):
-        R.record(dict(e, steps=k))
+        R.record(dict(e, steps=k, host=f"h{k}"))
     got = [x["steps"] for x in _read(rates)]
     assert got == list(range(5, R.KEEP + 5))
     assert sorted(p.name for p in rates.parent.iterdir()) == ["rates.json"]  # no temporary left
+
+
+def test_a_new_run_replaces_the_like_runs_only(rates):
+    import cratersim.rates as R
+    e = dict(rate=1e6, grains=1000, threads=2, ranks=1, friction=True, stage="deposit", host="h",
+             date="2026-12-22T00:00:00+00:00")
+    big = dict(e, grains=384000, steps=-1)
+    R.record(big)
+    for k in range(3 * R.KEEP):  # many small runs (cratersim verify) do not push the large one out
+        R.record(dict(e, grains=1000 + k % 7, steps=k))
+    runs = _read(rates)
+    assert big in runs and len(runs) == 2 and runs[-1]["steps"] == 3 * R.KEEP - 1
+    others = [dict(e, grains=1300), dict(e, threads=1), dict(e, stage="impact"), dict(e, friction=False),
+              dict(e, ranks=2), dict(e, host="g")]
+    for o in others:
+        R.record(o)
+    assert len(_read(rates)) == 2 + len(others)
 
 
 def test_rates_path_defaults_to_the_cache_dir(monkeypatch, tmp_path):
@@ -110,3 +127,16 @@ def test_rates_path_defaults_to_the_cache_dir(monkeypatch, tmp_path):
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert R.rates_path() == tmp_path / "home" / ".cache" / "cratersim" / "rates.json"
+
+
+def test_any_failure_of_the_record_costs_a_warning_not_the_run(tmp_path, rates, monkeypatch, capsys):
+    import cratersim.rates as R
+
+    def broken(runner):
+        raise RuntimeError("disk on fire")
+    monkeypatch.setattr(R, "record_run", broken)
+    r = _runner(tmp_path)
+    with r:
+        assert r.run_until(100 * 2e-6) == "done"
+    err = capsys.readouterr().err
+    assert "warning" in err and "rate was not recorded (RuntimeError: disk on fire)" in err
