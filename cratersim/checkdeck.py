@@ -258,9 +258,13 @@ def plan_json(deck, measure: bool | None = None, warn=None) -> tuple[dict, dict,
     pr = plan_run(deck)
     rt = choose_rate(deck, pr, measure, warn)
     ps = pr["steps"] * pr["grains"]
+    from .state import batch_bytes
+    bpg, fixed = bytes_per_grain(pr["tangent"]), batch_bytes(pr["grains"])
+    pr.update(bytes_per_grain=bpg, fixed_bytes=fixed)
     out = dict(stage=pr["stage"], grains=pr["grains"], dt=pr["dt"], adaptive=_adaptive(deck), steps=pr["steps"],
                particle_steps=ps, predicted_s=ps / rt["rate"], rate=rt["rate"], rate_source=rt["source"],
-               rate_detail=rt["detail"], threads=rt["threads"], friction=pr["tangent"])
+               rate_detail=rt["detail"], threads=rt["threads"], friction=pr["tangent"],
+               memory_mb=(bpg * pr["grains"] + fixed) / 1e6)
     if pr["stage"] == "deposit":
         out.update(steps_fall=pr["steps_fall"], steps_ramp=pr["steps_ramp"])
     return out, pr, rt
@@ -279,9 +283,7 @@ def derived(deck, measure: bool | None = None, warn=None) -> list[tuple[str, str
     rows = list(pr["rows"])
     n = pr["grains"]
     tangent = pr["tangent"]
-    bpg = bytes_per_grain(tangent)
-    from .state import batch_bytes
-    fixed = batch_bytes(n)
+    bpg, fixed = pr["bytes_per_grain"], pr["fixed_bytes"]
     steps = pr["steps"]
     if pr["stage"] == "deposit":
         rows.append(("steps", f"{steps:.4g} at most: {pr['steps_fall']:.4g} to time.end (it stops once "

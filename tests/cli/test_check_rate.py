@@ -66,7 +66,7 @@ def check_json(deck, rates, *extra):
 def consistent(js):
     assert js["particle_steps"] == js["steps"] * js["grains"]
     assert math.isclose(js["predicted_s"], js["particle_steps"] / js["rate"], rel_tol=1e-12)
-    assert js["rate"] > 0 and js["dt"] > 0 and js["steps"] > 0
+    assert js["rate"] > 0 and js["dt"] > 0 and js["steps"] > 0 and js["memory_mb"] > 0
 
 
 def test_json_recorded_rate_of_this_host_and_thread_count(deck, tmp_path):
@@ -92,6 +92,7 @@ def test_json_recorded_rate_of_this_host_and_thread_count(deck, tmp_path):
     assert rows["rate"] == ("1.23e+06 particle-steps/s: last run on this host 2026-12-20 10:00 UTC: deposit of "
                             "200 grains, 5000 steps, 1 thread"), rows
     assert rows["particle-steps"] == f"{js['particle_steps']:.3g}"
+    assert rows["memory estimate"].startswith(f"{js['memory_mb']:.1f} MB")
     assert rows["predicted wall time"].split(" at most")[0] in (f"{js['predicted_s']:.3g} s",
                                                                 f"{js['predicted_s'] / 60:.3g} min")
 
