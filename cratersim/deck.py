@@ -114,13 +114,21 @@ class Output(_M):
 
 
 class Deposit(_M):
-    youngs_modulus: Optional[float] = Field(None, gt=0, description="softened E for the fall (Pa); none: the real E")
+    method: Literal["sequential", "fall"] = Field(
+        "sequential", description="sequential: grains dropped one by one and rolled to a stable rest "
+                                  "(cratersim.packing), then relaxed under gravity; fall: a loose lattice "
+                                  "that falls and settles")
+    youngs_modulus: Optional[float] = Field(None, gt=0, description="method fall: softened E for the fall, ramped "
+                                                                   "to the real one (Pa); none: the real E")
     settle_speed: float = Field(0.01, gt=0, description="settled when the largest grain speed is below this (m/s)")
     settle_ke: float = Field(1e-4, gt=0, description="... and mean KE per grain below this times m g r (-)")
     check_interval: float = Field(0.005, gt=0, description="how often the settling criterion is checked (s)")
     ramp_stages: int = Field(6, ge=1, le=100, description="stages of the modulus ramp from soft to real E")
     ramp_stage_time: float = Field(0.01, gt=0, description="relaxation time per ramp stage (s)")
-    fall_gap: float = Field(0.2, ge=0, le=2, description="gap between placed grains as a fraction of the diameter (-)")
+    fall_gap: float = Field(0.2, ge=0, le=2, description="method fall: gap between placed grains as a fraction of "
+                                                         "the diameter (-)")
+    final_settle_time: float = Field(0.05, ge=0, description="after the last ramp stage: relax until settled, for "
+                                                             "at most this long (s); still moving: exit 3")
 
 
 class Projectile(_M):
@@ -546,7 +554,7 @@ def refuse_unrunnable_bed(deck: "Deck") -> None:
             "would fall for ever and the free-falling placement would be written as the bed. Keep "
             "walls.enabled = true for the deposit.")
     # 2. equal grains placed exactly touching: a simple cubic lattice that never falls
-    if d.fall_gap == 0 and p.radius_spread == 0:
+    if d.method == "fall" and d.fall_gap == 0 and p.radius_spread == 0:
         raise DeckError(
             "deposit.fall_gap = 0 with particles.radius_spread = 0 places equal grains exactly touching, "
             "in a simple cubic lattice with no room to jitter: nothing breaks its symmetry, it stands as "

@@ -36,8 +36,17 @@ def grain_radii(deck, n: int) -> np.ndarray:
     return p.radius * (1.0 + p.radius_spread * (2.0 * uniform(p.seed, ids, 0) - 1.0))
 
 
+def initial_positions(deck, n: int, radii: np.ndarray) -> tuple[np.ndarray, dict]:
+    """Where the deposit starts its grains, by deposit.method, and what the placement reports."""
+    if deck.deposit.method == "sequential":
+        from .packing import sequential_positions
+        return sequential_positions(deck, n, radii)
+    return place_grains(deck, n, radii), {}
+
+
 def place_grains(deck, n: int, radii: np.ndarray) -> np.ndarray:
-    """Non-overlapping jittered lattice from the floor up; each grain stays inside its own cube."""
+    """The fall's placement: a non-overlapping jittered lattice from the floor up; each grain
+    stays inside its own cube."""
     p = deck.particles
     L = deck.box.size
     rmax = float(radii.max())

@@ -12,6 +12,9 @@ Knobs and measures:
 * neighbour.skin: no error (the list is exact at any skin), only cost: wall time of the impact.
 * deposit.youngs_modulus (softened fall): porosity and surface height of a small bed against
   the bed deposited at the real modulus.
+* deposit.method (sequential stacking against the free fall): porosity, contacts per grain,
+  surface height and the crater radius of one impact into each bed, over three bed seeds per
+  method, so that the difference is read against the seed-to-seed scatter.
 * elevated g at equal pi_2 (g x k, U x sqrt(k)): crater radius in units of the projectile radius
   against k = 1.
 * box size (and grain count, at the same bed depth) of a scaled scene: crater radius and depth
@@ -243,6 +246,37 @@ def _impact(bed: Path, work: Path, tag: str, sets=()):
                 ejecta=res["ejected"], energy_error=res["energy_error"], rate=n * steps / wall, steps=steps)
 
 
+def deposit_methods(work: Path, seeds=(3, 4, 5), sets=(), bed_text=None, impact_sets=(), say=None) -> dict:
+    """The two deposit methods on the small bed, three seeds each: bed measures, wall time and the
+    crater radius of the small impact into each; per method the mean and the seed scatter (std)."""
+    from ..stages.deposit import run_deposit
+    rows = []
+    for method in ("sequential", "fall"):
+        for seed in seeds:
+            deck, text = _deck_from_text(bed_text or SMALL_BED, work / "bed_m.toml",
+                                         [f"deposit.method={method}", f"particles.seed={seed}", *sets])
+            out = work / f"bed_{method}_{seed}.h5"
+            t = time.perf_counter()
+            r = run_deposit(deck, text, out, _Quiet(), force=True)
+            wd = time.perf_counter() - t
+            imp = _impact(out, work, f"imp_{method}_{seed}", impact_sets)
+            rows.append(dict(method=method, seed=seed, bed_wall=wd, porosity=r["porosity"],
+                             bulk_porosity=r["bulk_porosity"], contacts=r["contacts_per_grain"],
+                             surface=r["surface_height"], roughness=r["roughness"], settled=bool(r["settled"]),
+                             radius=imp["radius"], depth=imp["depth"], impact_wall=imp["wall"]))
+            if say:
+                say(f"verify: deposit.method = {method}, seed {seed}: porosity {r['porosity']:.4f}, "
+                    f"{wd:.1f} s; crater radius {imp['radius']:.4g} m")
+    summary = {}
+    for method in ("sequential", "fall"):
+        mine = [r for r in rows if r["method"] == method]
+        summary[method] = {k: dict(mean=float(np.mean([r[k] for r in mine])), std=float(np.std([r[k] for r in mine],
+                                                                                                 ddof=1)))
+                           for k in ("porosity", "bulk_porosity", "contacts", "surface", "roughness", "radius",
+                                     "bed_wall")}
+    return dict(rows=rows, summary=summary)
+
+
 def _rel(a, b):
     if a is None or b is None or not np.isfinite(a) or not np.isfinite(b) or b == 0:
         return float("nan")
@@ -290,6 +324,8 @@ def run(outdir: Path, quick: bool = True, console=None) -> dict:
     report["knobs"]["deposit.youngs_modulus (bed, real E = 1e9)"] = dict(default=1e8, rows=bed_rows,
                                                                            errors=["porosity_error", "surface_error"])
     bed = beds[1e8]
+    # 2b. the deposit methods, three seeds each
+    report["deposit_methods"] = deposit_methods(work, say=say)
     # 3. impact vs a fine reference
     ref_s = safeties[0] / 4
     refrun = _impact(bed, work, "ref", [f"time.safety={ref_s}"])
@@ -404,6 +440,18 @@ def print_report(report, rc):
             star = " (default)" if r["setting"] == kn["default"] else ""
             tb.add_row(f"{r['setting']:g}{star}", f"{r['wall']:.2f}",
                        *[f"{r.get(e, float('nan')):.3g}" for e in kn["errors"]])
+        rc.print(tb)
+    dm = report.get("deposit_methods")
+    if dm:
+        tb = Table(title="deposit.method: small bed, three seeds each (mean +- seed std)")
+        for c in ("quantity", "sequential", "fall"):
+            tb.add_column(c)
+        for k, fmt in (("porosity", ".4f"), ("bulk_porosity", ".4f"), ("contacts", ".2f"), ("surface", ".4g"),
+                       ("radius", ".4g"), ("bed_wall", ".1f")):
+            tb.add_row(k.replace("_", " ") + (" (m)" if k in ("surface", "radius") else " (s)" if k == "bed_wall"
+                                              else ""),
+                       *[f"{dm['summary'][m][k]['mean']:{fmt}} +- {dm['summary'][m][k]['std']:{fmt}}"
+                         for m in ("sequential", "fall")])
         rc.print(tb)
     pc = report["paper_cost"]
     tb = Table(title=f"paper impact (384,000 grains, 40 ms, 300 m/s) at {pc['rate']:.3g} particle-steps/s")

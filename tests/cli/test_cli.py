@@ -144,16 +144,19 @@ def _state_by_id(path):
         return out
 
 
-def test_deposit_restart_is_bitwise_identical(tmp_path, tiny_bed_deck):
+@pytest.mark.parametrize("method,first,second", [("fall", "0.03", "0.083"),  # the second inside the ramp
+                                                 ("sequential", "0.002", "0.004")])
+def test_deposit_restart_is_bitwise_identical(tmp_path, tiny_bed_deck, method, first, second):
+    m = ("--set", f"deposit.method={method}")
     full = tmp_path / "full.h5"
-    r = run("deposit", tiny_bed_deck, "-o", full, "-q")
+    r = run("deposit", tiny_bed_deck, "-o", full, "-q", *m)
     assert r.returncode == 0, r.stdout + r.stderr
     part = tmp_path / "part.h5"
-    r = run("deposit", tiny_bed_deck, "-o", part, "-q", "--until", "0.03")
+    r = run("deposit", tiny_bed_deck, "-o", part, "-q", "--until", first, *m)
     assert r.returncode == 0, r.stdout + r.stderr
     ck = Path(str(part) + ".ckpt")
     assert ck.exists()
-    r = run("restart", ck, "-q", "--until", "0.083")  # stops again inside the modulus ramp
+    r = run("restart", ck, "-q", "--until", second)
     assert r.returncode == 0, r.stdout + r.stderr
     r = run("restart", ck, "-q")
     assert r.returncode == 0, r.stdout + r.stderr
