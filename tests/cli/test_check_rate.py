@@ -176,15 +176,26 @@ def test_bad_deck_exits_2_under_json_with_the_message_on_stderr(tmp_path):
 def test_deposit_steps_count_fall_ramp_and_final_settling(deck, tmp_path):
     from cratersim.deck import load_deck_any
     from cratersim.checkdeck import plan_run
+    from cratersim.deck import Deposit
     from cratersim.stages.deposit import plan
-    d, _ = load_deck_any(deck, [])
+    # the fall method softens the modulus and ramps it back (the sequential one, where there is
+    # deposit.method, starts at the real modulus: no ramp)
+    fall = ["deposit.method=fall"] if "method" in Deposit.model_fields else []
+    d, _ = load_deck_any(deck, fall)
+    assert plan(d)["E_fall"] == 1.0e8
     pr = plan_run(d)
     assert pr["steps_fall"] == math.ceil(d.time.end / plan(d)["limits_fall"].dt)
     assert pr["steps"] == pr["steps_fall"] + pr["steps_ramp"]
     # two ramp stages of 4 ms at 1e8 -> 1e9 Pa: each at least 4 ms / the fall's dt steps
     assert pr["steps_ramp"] >= 2 * math.ceil(0.004 / plan(d)["limits_fall"].dt)
-    d2, _ = load_deck_any(deck, ["deposit.youngs_modulus=1.0e9"])  # no softening: no ramp
+    d2, _ = load_deck_any(deck, fall + ["deposit.youngs_modulus=1.0e9"])  # no softening: no ramp
     assert plan_run(d2)["steps_ramp"] == 0
+    if "final_settle_time" in Deposit.model_fields:  # after the ramp: at most that long at the real dt
+        d3, _ = load_deck_any(deck, fall + ["deposit.final_settle_time=0"])
+        from cratersim.solver import time_step
+        pl = plan(d)  # the deposit's last ramp stage: the real modulus at the settled bed's speeds
+        dt_real = time_step(d, pl["tables_real"], 0, float(pl["radii"].min()), max(d.deposit.settle_speed, 0.1)).dt
+        assert pr["steps_ramp"] - plan_run(d3)["steps_ramp"] == math.ceil(d.deposit.final_settle_time / dt_real)
 
 
 TINY_IMPACT = """
