@@ -12,9 +12,10 @@ stages/common.py):
 rate: particle-steps per second of wall time over the run's loop (kernels, outputs, energy
 budget, checkpoints), from the end of its first advance (which holds the priming and any
 compilation) to its end; kernel_rate: the same steps over the kernels' time alone.  Only runs
-with at least MIN_WALL_S of such time are recorded; a new entry replaces those of the same host,
-stage, friction, threads and ranks within a factor NEAR in grains; the newest KEEP are kept.  Nothing here
-may stop a run: a file that cannot be read or written costs a warning, never the run's result.
+with at least MIN_WALL_S of such time are recorded; a new entry replaces those of the same
+host, stage, friction, threads and ranks within a factor NEAR in grains; the newest KEEP are
+kept.  Nothing here may stop a run: a file that cannot be read or written costs a warning,
+never the run's result.
 """
 from __future__ import annotations
 
