@@ -183,7 +183,8 @@ def _deposit_piece(deck, pr):
     sim = scene.make_simulation(piece, pos, radii, tables=pl["tables_fall"], grid_top=top)
     sim.set_dt(pr["dt"])
     method = getattr(deck.deposit, "method", "fall")
-    return sim, f"the deposit's start ({method}){', a column of the box' if m < n else ''}"
+    what = "fall: no contacts yet, faster than the bed it makes" if method == "fall" else method
+    return sim, f"the deposit's start ({what}){', a column of the box' if m < n else ''}"
 
 
 def _impact_piece(deck, pr):
