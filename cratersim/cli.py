@@ -156,11 +156,17 @@ def restart(checkpoint: Path = typer.Argument(..., help="checkpoint file (OUTPUT
 
 
 @app.command()
-def analyse(files: List[Path] = typer.Argument(..., help="impact output files (one run or many)"),
-            outdir: Optional[Path] = typer.Option(None, "--outdir", "-d", help="where summary.json and figures go (default: beside the first file)"),
+def analyse(files: List[Path] = typer.Argument(..., help="impact output files (one run or many), bed files, "
+                                                          "and/or the JSON summaries an earlier analyse wrote"),
+            outdir: Optional[Path] = typer.Option(None, "--outdir", "-d", help="where the summaries and figures go "
+                                                  "(default: beside the first file; for JSON inputs their folder)"),
             plots: bool = typer.Option(True, "--plots/--no-plots", help="write PNG figures (needs matplotlib)"),
+            page: Optional[Path] = typer.Option(None, "--page", help="the reproduction page to write "
+                                                "(default: OUTDIR.md beside OUTDIR)"),
+            no_page: bool = typer.Option(False, "--no-page", help="write no reproduction page"),
             quiet: bool = typer.Option(False, "--quiet", "-q", help="no tables")):
-    """Crater depth and radius over time, pi-scaling, ejecta speeds, Z-model: table, JSON, figures."""
+    """Crater depth and radius over time, pi-scaling, ejecta speeds, Z-model: tables, per-run JSON
+    summaries, summary.json, figures and the reproduction page; JSON summaries alone rebuild them."""
     con = _setup(None, quiet)
 
     def go():
@@ -168,11 +174,20 @@ def analyse(files: List[Path] = typer.Argument(..., help="impact output files (o
         if not is_writer():
             return  # serial analysis: under mpiexec rank 0 does it alone
         from .analysis.report import analyse_files, print_summary
-        od = outdir or (files[0].parent / (files[0].stem + "_analysis"))
-        summary = analyse_files([str(f) for f in files], str(od), plots=plots)
+        first = files[0]
+        if outdir is not None:
+            od = outdir
+        elif first.suffix.lower() == ".json":
+            od = first.parent
+        else:
+            od = first.parent / (first.stem + "_analysis")
+        summary = analyse_files([str(f) for f in files], str(od), plots=plots,
+                                page=False if no_page else (str(page) if page is not None else True))
         if not quiet:
             print_summary(summary, con.rc)
         con.print(f"summary: {Path(od) / 'summary.json'}")
+        if summary.get("page"):
+            con.print(f"page: {summary['page']}")
     run_guarded(go)
 
 

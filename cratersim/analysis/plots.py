@@ -1,28 +1,37 @@
-"""PNG figures in the style of the paper's Figs. 3-6 (matplotlib, imported here only).
+"""PNG figures in the style of the paper's Figs. 2-6 (matplotlib, imported here only), drawn from
+the summaries alone (the figure data of :mod:`cratersim.analysis.figdata`), never the HDF5 files.
 
 Only :mod:`cratersim.analysis.report` imports this module, and only when figures are asked
 for; matplotlib is driven through its object API (Figure + Agg canvas), never pyplot, so no
-global state or display is touched.
+global state or display is touched.  A partial run (report: Partial runs) says so in the title
+of each of its figures, and is drawn with open markers or dashed lines in the figures of all runs.
 
-* ``<run>_cross_sections.png`` (Fig. 3): grains whose centre lies within ``slab`` (default
-  2 grain radii) of the vertical x-z plane through the impact point, drawn at true size at
-  four snapshot times (early = nearest to 20 % of the time to maximum depth, maximum depth,
-  transient crater, last; distinct, filled with evenly spaced snapshots); the bed coloured in
-  bands of 10 grain radii of initial depth, grains launched by then in orange, the projectile
-  in grey.
+* ``<run>_bed.png`` (Fig. 2): the bed before impact, the grains within 2 grain radii of the
+  vertical x-z plane through the impact point, at true size over the whole box, coloured in
+  bands of 10 grain radii of initial depth.
+* ``<run>_cross_sections.png`` (Fig. 3): the same slab at the snapshots nearest the paper's
+  5, 25 and 40 ms after contact (scaled to the run, see figdata), out to 1.6 R; grains launched by
+  then in orange, the projectile in grey.
 * ``<run>_crater.png``: crater radius and depth against time since contact.
 * ``<run>_zmodel.png`` (Fig. 6): initial positions of the ejecta (signed horizontal distance
-  from the impact axis, sign of x - x_impact, against height below the surface, both over R;
-  shown out to 1.3 R), coloured by launch distance x / R; Z = 3 streamlines with the flow
-  centre at the surface (dashed) and the fitted Z-model (solid) ending at x / R = 0.2 ... 1.0.
-* ``pi_scaling.png`` (Fig. 4): pi_2 - pi_R, runs, fit, paper and experimental laws.
-* ``ejecta_velocity.png`` (Fig. 5): V(>v)/R^3 against v/sqrt(gR) per run with its fit.
+  from the impact axis against height below the surface, both over R; out to 1.3 R), coloured
+  by launch distance x / R; Z = 3 streamlines with the flow centre at the surface (dashed) and
+  the fitted Z-model (solid) ending at x / R = 0.2 ... 1.0.
+* ``pi_scaling.png`` (Fig. 4): pi_2 - pi_R of all runs, the fit (with its 1-sigma K and beta
+  from three runs on), the paper's law and the experimental lines.
+* ``ejecta_velocity.png`` (Fig. 5): V(>v)/R^3 against v/sqrt(gR) per run with its fitted
+  slope, and the slope -3 mu (mu = 0.41) of Housen & Holsapple (2011) for sand.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+
+from . import paper as _paper
+
+SAND = np.array([[0.85, 0.75, 0.52], [0.60, 0.50, 0.33]])
+EJECTED = (0.93, 0.45, 0.10)
 
 
 def _figure(w=6.4, h=4.8):
@@ -36,7 +45,7 @@ def _figure(w=6.4, h=4.8):
 
 def _adjust(fig):
     # fixed margins: tight_layout costs more than the drawing itself
-    fig.subplots_adjust(left=0.14, right=0.96, bottom=0.12, top=0.92)
+    fig.subplots_adjust(left=0.14, right=0.96, bottom=0.12, top=0.90)
 
 
 def _save(fig, path):
@@ -44,90 +53,104 @@ def _save(fig, path):
     return str(path)
 
 
-def _pick_snapshots(run, k=4):
-    cs = run["crater"]
-    t = np.asarray(cs["time"], dtype=float)
-    S = t.size
-    if S == 0:
-        return []
-    tc = run["impact"].get("t_contact")
-    t0 = tc if tc is not None and np.isfinite(tc) else t[0]
-    idx = []
-    i_d = cs["max_depth"]["index"]
-    i_t = cs["transient"]["index"]
-    if i_d is not None:
-        idx.append(int(np.argmin(np.abs(t - (t0 + 0.2 * (t[i_d] - t0))))))
-        idx.append(int(i_d))
-    if i_t is not None:
-        idx.append(int(i_t))
-    idx.append(S - 1)
-    idx = sorted(set(idx))
-    for j in np.linspace(0, S - 1, k + 2).round().astype(int):
-        if len(idx) >= min(k, S):
-            break
-        if int(j) not in idx:
-            idx.append(int(j))
-    return sorted(idx)[:k]
+def _partial(run) -> bool:
+    return bool((run.get("status") or {}).get("partial"))
 
 
-def plot_cross_sections(path, run, png, slab=None):
-    """Fig. 3 style cross sections of one impact file (see the module docstring)."""
-    import h5py
+def _title(run, what) -> str:
+    t = f"{run['label']}: {what}"
+    return ("PARTIAL RUN - " + t) if _partial(run) else t
+
+
+def _scale_R(run) -> float:
+    R = run.get("transient_radius")
+    if R:
+        return float(R)
+    try:
+        return float(_paper.law_radius(run["impact"]))
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return 10.0 * run["impact"]["radius"]
+
+
+def _draw_section(ax, sec, fd, xlim, zlim, colour_ejected=True):
     from matplotlib.collections import EllipseCollection
+    from matplotlib.patches import Circle
 
-    imp = run["impact"]
-    rg = imp["grain_radius"]
-    L = imp["surface_height"]
-    xi, yi = imp["impact_point"]
-    slab = 2.0 * rg if slab is None else slab
-    R = run.get("transient_radius") or 10 * imp["radius"]
-    idx = _pick_snapshots(run)
-    with h5py.File(path, "r") as f:
-        t = np.asarray(f["snapshots/time"], dtype=float)
-        rad = np.asarray(f["grains/radius"], dtype=float)
-        p0 = np.asarray(f["snapshots/pos"][0])
-        lt = (np.asarray(f["ejecta/launch_time"], dtype=float) if "ejecta/launch_time" in f
-              else np.full(len(rad), np.nan))
-        proj = None
-        if "projectile" in f and "time" in f["projectile"] and f["projectile/time"].shape[0]:
-            proj = (np.asarray(f["projectile/time"]), np.asarray(f["projectile/pos"]))
-        box = run["crater"]["box_xy"]
-        snaps = [np.asarray(f["snapshots/pos"][i]) for i in idx]
-    band = np.floor((L - p0[:, 2]) / (10 * rg)).astype(np.int64) % 2
-    half = min(1.6 * R, max(xi - box[0], box[1] - xi))
-    zlo = max(float(np.nanmin(p0[:, 2] - rad)), L - 1.5 * R)
-    zhi = L + 0.8 * R
-    n = max(len(idx), 1)
-    fig = _figure(4.0 * min(n, 2) + 0.5, 3.2 * ((n + 1) // 2) + 0.3)
-    tc = imp.get("t_contact")
-    t0 = tc if tc is not None and np.isfinite(tc) else t[0]
-    for k, (i, p) in enumerate(zip(idx, snaps)):
-        ax = fig.add_subplot((n + 1) // 2, min(n, 2), k + 1)
-        m = np.all(np.isfinite(p), axis=1) & (np.abs(p[:, 1] - yi) < slab)
-        m &= (np.abs(p[:, 0] - xi) < half + 2 * rg) & (p[:, 2] > zlo - 2 * rg) & (p[:, 2] < zhi + 2 * rg)
-        flown = np.isfinite(lt) & (lt <= t[i])
-        col = np.where(band[m, None] == 0, np.array([[0.82, 0.72, 0.50]]), np.array([[0.62, 0.52, 0.34]]))
-        col[flown[m]] = (0.93, 0.45, 0.10)
-        ec = EllipseCollection(2e3 * rad[m], 2e3 * rad[m], np.zeros(int(m.sum())), units="xy",
-                               offsets=np.column_stack([1e3 * (p[m, 0] - xi), 1e3 * (p[m, 2] - L)]),
-                               offset_transform=ax.transData, facecolors=col, edgecolors="none")
-        ax.add_collection(ec)
-        if proj is not None:
-            pp = np.array([np.interp(t[i], proj[0], proj[1][:, c]) for c in range(3)])
-            if abs(pp[1] - yi) < imp["radius"] + slab:
-                from matplotlib.patches import Circle
-                ax.add_patch(Circle((1e3 * (pp[0] - xi), 1e3 * (pp[2] - L)), 1e3 * imp["radius"],
-                                    facecolor="0.45", edgecolor="k", lw=0.5))
-        ax.axhline(0.0, color="k", lw=0.5, ls=":")
-        ax.set_xlim(-1e3 * half, 1e3 * half)
-        ax.set_ylim(1e3 * (zlo - L), 1e3 * (zhi - L))
-        ax.set_aspect("equal")
-        ax.set_title(f"t = {1e3 * (t[i] - t0):.1f} ms after contact", fontsize=9)
-        ax.set_xlabel("x - x_impact (mm)", fontsize=8)
-        ax.set_ylabel("z - surface (mm)", fontsize=8)
-        ax.tick_params(labelsize=7)
-    fig.suptitle(f"{run['label']}: cross sections |y - y_impact| < {1e3 * slab:.1f} mm", fontsize=10)
-    fig.subplots_adjust(left=0.09, right=0.98, bottom=0.09, top=0.9, wspace=0.25, hspace=0.4)
+    x = np.asarray(sec["x"], dtype=float)
+    z = np.asarray(sec["z"], dtype=float)
+    r = np.broadcast_to(np.asarray(sec["r"], dtype=float), x.shape)
+    layer = np.asarray(sec["layer"], dtype=np.int64)
+    ej = np.asarray(sec["ejected"], dtype=bool)
+    m = (x > xlim[0] - 2 * r) & (x < xlim[1] + 2 * r) & (z > zlim[0] - 2 * r) & (z < zlim[1] + 2 * r)
+    col = SAND[np.mod(layer[m], 2)].copy()
+    if colour_ejected:
+        col[ej[m]] = EJECTED
+    d = 2e3 * r[m]
+    ax.add_collection(EllipseCollection(d, d, np.zeros(int(m.sum())), units="xy",
+                                        offsets=np.column_stack([1e3 * x[m], 1e3 * z[m]]),
+                                        offset_transform=ax.transData, facecolors=col, edgecolors="none"))
+    if sec.get("projectile") is not None:
+        px, pz = sec["projectile"]
+        ax.add_patch(Circle((1e3 * px, 1e3 * pz), 1e3 * fd["projectile_radius"], facecolor="0.45",
+                            edgecolor="k", lw=0.5))
+    ax.axhline(0.0, color="k", lw=0.5, ls=":")
+    ax.set_xlim(1e3 * xlim[0], 1e3 * xlim[1])
+    ax.set_ylim(1e3 * zlim[0], 1e3 * zlim[1])
+    ax.set_aspect("equal")
+    ax.set_xlabel("x - x_impact (mm)", fontsize=8)
+    ax.set_ylabel("z - surface (mm)", fontsize=8)
+    ax.tick_params(labelsize=7)
+
+
+def _sections(run):
+    fd = (run.get("figure_data") or {}).get("sections")
+    if not fd or not fd.get("sections"):
+        raise ValueError(f"{run['label']}: no cross-section data in the summary")
+    return fd
+
+
+def plot_bed_section(run, png):
+    """Fig. 2 style cross section of the bed before impact (module docstring)."""
+    fd = _sections(run)
+    sec = fd["sections"][0]
+    z = np.asarray(sec["z"], dtype=float)
+    bx = fd["box_x"]
+    zlo = fd["floor_z"]
+    zhi = max(float(np.max(z)) + 3 * float(np.max(sec["r"])) if z.size else 0.0, 0.01 * (bx[1] - bx[0]))
+    w = bx[1] - bx[0]
+    ax_h = 9.0 * 0.92 * (zhi - zlo) / w           # the axes' height at equal aspect (inches)
+    fig = _figure(9.0, max(1.8, ax_h / 0.72))
+    ax = fig.add_subplot(1, 1, 1)
+    _draw_section(ax, sec, fd, (bx[0], bx[1]), (zlo, zhi), colour_ejected=False)
+    ax.set_title(_title(run, f"the bed before impact (first snapshot), |y - y_impact| < "
+                             f"{1e3 * fd['slab']:.1f} mm, {len(sec['x'])} grains; bands of "
+                             f"{1e3 * fd['layer_thickness']:.0f} mm of initial depth"), fontsize=9)
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.16, top=0.88)
+    return _save(fig, png)
+
+
+def plot_cross_sections(run, png):
+    """Fig. 3 style cross sections at the paper's 5 / 25 / 40 ms (module docstring)."""
+    fd = _sections(run)
+    secs = fd["sections"][1:] or fd["sections"]
+    R = _scale_R(run)
+    bx = fd["box_x"]
+    half = min(1.6 * R, max(-bx[0], bx[1]))
+    zlo = max(fd["floor_z"], -1.5 * R)
+    zhi = 0.8 * R
+    n = len(secs)
+    fig = _figure(3.6 * n + 0.4, 0.8 * 3.6 * (zhi - zlo) / (2 * half) / 0.64)
+    k = fd.get("time_scale")
+    for j, sec in enumerate(secs):
+        ax = fig.add_subplot(1, n, j + 1)
+        _draw_section(ax, sec, fd, (-half, half), (zlo, zhi))
+        target = (f"paper's {sec['name']}" + (f" x {k:.2f}" if k and abs(k - 1) > 0.005 else "")
+                  if sec.get("target") is not None else "")
+        extra = " - BEYOND THE RUN'S END" if sec.get("beyond_end") else ""
+        ax.set_title(f"t = {1e3 * sec['time']:.1f} ms after contact\n({target}){extra}", fontsize=8)
+    fig.suptitle(_title(run, f"cross sections |y - y_impact| < {1e3 * fd['slab']:.1f} mm "
+                             f"(orange: launched ejecta)"), fontsize=9)
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.16, top=0.80, wspace=0.28)
     return _save(fig, png)
 
 
@@ -136,70 +159,70 @@ def plot_crater_timeseries(run, png):
     t = np.asarray(cs["time"], dtype=float)
     tsc = cs.get("time_since_contact")
     ts = np.asarray(tsc, dtype=float) if tsc is not None else t - t[0]
-    R = np.asarray(cs["radius"], dtype=float)
-    D = np.asarray(cs["depth"], dtype=float)
+    R = np.asarray([np.nan if v is None else v for v in cs["radius"]], dtype=float)
+    D = np.asarray([np.nan if v is None else v for v in cs["depth"]], dtype=float)
     fig = _figure(6.0, 4.0)
     ax = fig.add_subplot(1, 1, 1)
     ax.plot(1e3 * ts, 1e2 * R, "o-", ms=3, label="radius")
     ax.plot(1e3 * ts, 1e2 * D, "s-", ms=3, label="depth")
-    for key, c in (("max_depth", "C1"), ("transient", "C0")):
+    for key, c, lab in (("max_depth", "C1", "max depth"), ("transient", "C0", "transient crater")):
         i = cs[key]["index"]
         if i is not None:
-            ax.axvline(1e3 * ts[i], color=c, lw=0.8, ls="--")
+            ax.axvline(1e3 * ts[i], color=c, lw=0.8, ls="--", label=lab)
+    k = _paper.time_scale(run["impact"])
+    if np.isfinite(k):
+        ax.axvline(1e3 * k * _paper.T_TRANSIENT, color="0.4", lw=0.8, ls=":",
+                   label=f"paper's 40 ms{f' x {k:.2f}' if abs(k - 1) > 0.005 else ''}")
     ax.set_xlabel("time since contact (ms)")
     ax.set_ylabel("cm")
-    ax.set_title(f"{run['label']}: crater radius and depth (dashed: max depth, transient)", fontsize=9)
-    ax.legend()
+    ax.set_title(_title(run, "crater radius and depth"), fontsize=9)
+    ax.legend(fontsize=7)
     _adjust(fig)
     return _save(fig, png)
 
 
-def plot_zmodel(path, run, png):
+def plot_zmodel(run, png):
     """Fig. 6 style initial positions of ejecta coloured by launch distance, with streamlines."""
-    import h5py
-
     from .zmodel import streamline
 
+    zd = (run.get("figure_data") or {}).get("zmodel")
+    if zd is None:
+        raise ValueError(f"{run['label']}: no Z-model data in the summary")
     imp = run["impact"]
-    xi, yi = imp["impact_point"]
     R = run.get("transient_radius")
     scale = R if R else 1e-3
     unit = "R" if R else "mm"
-    with h5py.File(path, "r") as f:
-        lt = np.asarray(f["ejecta/launch_time"], dtype=float)
-        m = np.isfinite(lt)
-        ip = np.asarray(f["ejecta/initial_pos"], dtype=float)[m]
-        lp = np.asarray(f["ejecta/launch_pos"], dtype=float)[m]
-        level = float(np.asarray(f["ejecta"].attrs.get("surface_level", imp["surface_height"])).reshape(-1)[0])
-    x = np.hypot(lp[:, 0] - xi, lp[:, 1] - yi)
-    s = np.where(ip[:, 0] >= xi, 1.0, -1.0) * np.hypot(ip[:, 0] - xi, ip[:, 1] - yi)
+    s = np.asarray(zd["s"], dtype=float)
+    z = np.asarray(zd["z"], dtype=float)
+    x = np.asarray(zd["x_launch"], dtype=float)
     fig = _figure(7.0, 4.2)
     ax = fig.add_subplot(1, 1, 1)
-    if ip.size:
-        sc = ax.scatter(s / scale, (ip[:, 2] - level) / scale, c=x / scale, s=4, cmap="jet",
-                        vmin=0.0, vmax=1.2 if R else None, linewidths=0)
+    if s.size:
+        sc = ax.scatter(s / scale, z / scale, c=x / scale, s=4, cmap="jet", vmin=0.0,
+                        vmax=1.2 if R else None, linewidths=0, rasterized=True)
         fig.colorbar(sc, ax=ax, shrink=0.7, label=f"launch distance x / {unit}" if R else "launch distance (mm)")
     zf = run.get("zmodel") or {}
-    curves = [(3.0, 0.0, "k--", "Z = 3, centre at surface")]
+    curves = [(_paper.Z, _paper.CENTRE_DEPTH, "k--", "Z = 3, centre at the surface (the paper)")]
     if zf.get("Z") is not None and np.isfinite(zf["Z"]):
-        curves.append((zf["Z"], zf["depth"], "m-", f"fit Z = {zf['Z']:.2f}, depth = {1e3 * zf['depth']:.1f} mm"))
+        curves.append((zf["Z"], zf["depth"], "m-", f"fit Z = {zf['Z']:.2f}, centre depth {1e3 * zf['depth']:.1f} mm"))
     for Z, dep, sty, lab in curves:
         for q, xr in enumerate((0.2, 0.4, 0.6, 0.8, 1.0)):
-            rho, z = streamline(Z, dep, xr * (R if R else 10 * imp["radius"]))
+            rho, zz = streamline(Z, dep, xr * (R if R else 10 * imp["radius"]))
             for sign in (1, -1):
-                ax.plot(sign * rho / scale, z / scale, sty, lw=0.9, label=lab if (q == 0 and sign == 1) else None)
+                ax.plot(sign * rho / scale, zz / scale, sty, lw=0.9, label=lab if (q == 0 and sign == 1) else None)
     th = np.linspace(0, np.pi, 60)
     a = imp["radius"]
     ax.fill(a * np.cos(th) / scale, a * np.sin(th) / scale, color="0.5")
     ax.axhline(0.0, color="k", lw=0.5)
     ax.set_aspect("equal")
     if R:
-        zmin = min(-0.6, float(np.nanmin((ip[:, 2] - level) / scale)) if ip.size else -0.6)
+        zmin = min(-0.6, float(np.nanmin(z / scale)) if z.size else -0.6)
         ax.set_xlim(-1.3, 1.3)
         ax.set_ylim(max(zmin, -1.3) - 0.05, max(0.25, 1.2 * a / scale))
     ax.set_xlabel(f"horizontal distance from the impact axis / {unit}")
     ax.set_ylabel(f"height below the surface / {unit}")
-    ax.set_title(f"{run['label']}: initial positions of ejecta", fontsize=9)
+    shown = f"{zd['n_shown']} of {zd['n_total']} ejecta" if zd.get("subsampled") else f"{zd['n_total']} ejecta"
+    ax.set_title(_title(run, f"initial positions of ejecta ({shown})"), fontsize=9)
     ax.legend(fontsize=7, loc="lower left")
     _adjust(fig)
     return _save(fig, png)
@@ -210,36 +233,47 @@ def plot_pi_scaling(summary, png):
     from .scaling import EXPERIMENTAL_LAWS, PAPER_LAW, law
 
     sc = summary["scaling"]
-    x = np.asarray(sc["pi_2"], dtype=float)
-    y = np.asarray(sc["pi_R"], dtype=float)
+    x = np.asarray([np.nan if v is None else v for v in sc["pi_2"]], dtype=float)
+    y = np.asarray([np.nan if v is None else v for v in sc["pi_R"]], dtype=float)
+    part = np.asarray(sc.get("partial") or [False] * x.size, dtype=bool)
     ok = np.isfinite(x) & np.isfinite(y)
     lo, hi = (x[ok].min() / 3, x[ok].max() * 3) if ok.any() else (1e-7, 1e-4)
     lo, hi = min(lo, 1e-7), max(hi, 3e-5)
     xx = np.geomspace(lo, hi, 50)
-    fig = _figure(6.0, 4.5)
+    fig = _figure(6.4, 4.8)
     ax = fig.add_subplot(1, 1, 1)
-    ax.loglog(x[ok], y[ok], "ko", label="this work (runs)")
+    if (ok & ~part).any():
+        ax.loglog(x[ok & ~part], y[ok & ~part], "ko", label="cratersim runs")
+    if (ok & part).any():
+        ax.loglog(x[ok & part], y[ok & part], "o", mfc="none", mec="r",
+                  label="PARTIAL runs (radius a lower bound; not fitted)")
     fit = sc.get("fit")
     if fit:
-        ax.loglog(xx, law(xx, fit["K"], fit["beta"]), "k-",
-                  label=f"fit {fit['K']:.2f} pi_2^({-fit['beta']:+.3f})")
-    ax.loglog(xx, law(xx, PAPER_LAW["K"], PAPER_LAW["beta"]), "b-", lw=0.8,
-              label=f"paper {PAPER_LAW['K']} pi_2^-{PAPER_LAW['beta']}")
+        err = ""
+        if fit.get("K_err") is not None and fit.get("beta_err") is not None:
+            err = f" (K {fit['K']:.2f} +- {fit['K_err']:.2f}, beta {fit['beta']:.3f} +- {fit['beta_err']:.3f}, 1 sigma)"
+        ax.loglog(xx, law(xx, fit["K"], fit["beta"]), "k-", lw=1.6,
+                  label=f"fit {fit['K']:.2f} pi_2^{-fit['beta']:.3f}, {fit['n']} runs{err}")
+    ax.loglog(xx, law(xx, PAPER_LAW["K"], PAPER_LAW["beta"]), "b-", lw=0.9,
+              label=f"paper (DEM) {PAPER_LAW['K']} pi_2^-{PAPER_LAW['beta']}")
     for l, st in zip(EXPERIMENTAL_LAWS, (":", "--", "-.")):
         ax.loglog(xx, law(xx, l["K"], l["beta"]), "k" + st, lw=0.8,
                   label=f"{l['name']} ({l['reference']}) {l['K']} pi_2^-{l['beta']}")
     ax.set_xlabel("pi_2 = 3.22 g a / U^2")
     ax.set_ylabel("pi_R = R (rho_t / m_p)^(1/3)")
-    ax.legend(fontsize=7)
+    ax.set_title("pi-scaling of the transient crater radius" + (f" ({sc['note']})" if sc.get("note") else ""),
+                 fontsize=8)
+    ax.legend(fontsize=6.5)
     _adjust(fig)
     return _save(fig, png)
 
 
 def plot_ejecta_velocity(summary, png):
     """Fig. 5 style cumulative ejecta volume against launch speed, normalised by R."""
-    fig = _figure(6.0, 4.5)
+    fig = _figure(6.4, 4.8)
     ax = fig.add_subplot(1, 1, 1)
     any_norm = False
+    anchor = None
     for k, r in enumerate(summary["runs"]):
         ej = r.get("ejecta") or {}
         v = np.asarray(ej.get("v") or [], dtype=float)
@@ -247,19 +281,31 @@ def plot_ejecta_velocity(summary, png):
         if v.size == 0:
             continue
         any_norm |= bool(ej.get("normalised"))
-        ax.loglog(v, V, "-", drawstyle="steps-pre", color=f"C{k % 10}", label=r["label"])
+        part = _partial(r)
+        c = f"C{k % 10}"
+        ax.loglog(v, V, ":" if part else "-", drawstyle="steps-pre", color=c,
+                  label=r["label"] + (" (PARTIAL)" if part else ""))
         if ej.get("e") is not None and ej.get("fit_lo") and ej.get("fit_hi"):
             xx = np.geomspace(ej["fit_lo"], ej["fit_hi"], 20)
-            ax.loglog(xx, ej["C"] * xx ** (-ej["e"]), "--", color=f"C{k % 10}", lw=1.5,
-                      label=f"fit e = {ej['e']:.2f}")
+            ax.loglog(xx, ej["C"] * xx ** (-ej["e"]), "--", color=c, lw=1.5,
+                      label=f"fit slope {-ej['e']:.2f}" + (f" +- {ej['e_err']:.2f}" if ej.get("e_err") else ""))
+            if anchor is None or (anchor[2] and not part):
+                xm = float(np.sqrt(ej["fit_lo"] * ej["fit_hi"]))
+                anchor = (xm, ej["C"] * xm ** (-ej["e"]), part, ej["fit_lo"], ej["fit_hi"])
+    if anchor is not None and any_norm:
+        xm, ym, _, flo, fhi = anchor
+        xx = np.geomspace(flo / 2, fhi * 2, 20)
+        ax.loglog(xx, ym * (xx / xm) ** _paper.HH_SLOPE, "k-.", lw=1.0,
+                  label=f"Housen & Holsapple 2011 sand: slope -3 mu = {_paper.HH_SLOPE:.2f} (mu = {_paper.HH_MU})")
     if any_norm:
         ax.set_xlabel("v / sqrt(g R)")
         ax.set_ylabel("V(>v) / R^3")
     else:
         ax.set_xlabel("launch speed v (m/s)")
         ax.set_ylabel("V(>v) (m^3)")
+    ax.set_title("cumulative ejecta volume faster than v", fontsize=9)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=6.5)
     else:
         ax.text(0.5, 0.5, "no ejecta", transform=ax.transAxes, ha="center")
     _adjust(fig)
@@ -267,7 +313,9 @@ def plot_ejecta_velocity(summary, png):
 
 
 def make_figures(summary, outdir) -> list[str]:
-    """All figures of a summary (before JSON conversion) into ``outdir``; returns their paths."""
+    """All figures of a summary into ``outdir``; returns their paths.  Raises when a figure
+    cannot be made from the data (a summary without figure data gets its crater figure only,
+    and a note)."""
     import matplotlib  # noqa: F401  (ImportError here: no figures)
 
     out = Path(outdir)
@@ -275,9 +323,16 @@ def make_figures(summary, outdir) -> list[str]:
     for r in summary["runs"]:
         lab = r["label"]
         figs.append(plot_crater_timeseries(r, out / f"{lab}_crater.png"))
-        figs.append(plot_cross_sections(r["path"], r, out / f"{lab}_cross_sections.png"))
-        if r.get("ejecta") is not None:
-            figs.append(plot_zmodel(r["path"], r, out / f"{lab}_zmodel.png"))
+        fd = r.get("figure_data") or {}
+        if fd.get("sections"):
+            figs.append(plot_bed_section(r, out / f"{lab}_bed.png"))
+            figs.append(plot_cross_sections(r, out / f"{lab}_cross_sections.png"))
+        else:
+            summary["notes"].append(f"{lab}: no cross-section data in its summary: Figs. 2 and 3 not drawn")
+        if r.get("ejecta") is not None and fd.get("zmodel") is not None:
+            figs.append(plot_zmodel(r, out / f"{lab}_zmodel.png"))
+        elif r.get("ejecta") is not None:
+            summary["notes"].append(f"{lab}: no Z-model data in its summary: Fig. 6 not drawn")
     if summary["runs"]:
         figs.append(plot_pi_scaling(summary, out / "pi_scaling.png"))
         figs.append(plot_ejecta_velocity(summary, out / "ejecta_velocity.png"))

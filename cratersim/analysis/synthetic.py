@@ -30,6 +30,7 @@ The function returns the true values (times, R(t), D(t), t_D, R_f, Z, depth, mu,
 from __future__ import annotations
 
 import datetime as _dt
+import json
 import math
 from pathlib import Path
 
@@ -211,12 +212,16 @@ def write_synthetic_impact(path, *, n_side=28, nz=16, grain_radius=1e-3, crater_
                            depth_ratio=0.5, n_snapshots=12, t_end=0.04, t_max_depth=0.025,
                            t_contact=0.0, Z=3.0, zmodel_depth=0.0, mu=0.41,
                            velocity=300.0, proj_radius=3e-3, proj_density=2700.0, density=2650.0,
-                           g=9.8, jitter=0.2, impact_offset=(0.3, -0.2), seed=0) -> dict:
+                           g=9.8, jitter=0.2, impact_offset=(0.3, -0.2), seed=0, complete=True,
+                           title="synthetic", wall_time=100.0, steps=None) -> dict:
     """Write a synthetic impact file (see the module docstring); return the true values.
 
     Lengths crater_radius (R_f) and zmodel_depth are in grain radii; impact_offset is the
     impact point's offset from the footprint centre in grain radii; times in s after contact
     except t_contact (the contact time itself; snapshots run from t_contact to t_contact + t_end).
+    complete, wall_time, steps (default 1000 per snapshot interval): the root attributes a run
+    that reached its end writes (complete False: none of them, as a run stopped by --until);
+    title: the deck's title.
     """
     import h5py
 
@@ -310,7 +315,14 @@ def write_synthetic_impact(path, *, n_side=28, nz=16, grain_radius=1e-3, crater_
 
     with h5py.File(path, "w") as f:
         _root_attrs(f, "impact", _DECK.format(Lx=Lx, Ly=Ly, Lz=Lz, r=r, n=N, rho=density, rho_p=proj_density,
-                                              g=g, a=proj_radius, U=velocity))
+                                              g=g, a=proj_radius, U=velocity).replace(
+                                                  'title = "synthetic"', "title = " + json.dumps(str(title))))
+        if complete:
+            f.attrs["complete"] = True
+            f.attrs["wall_time"] = float(wall_time)
+            f.attrs["steps"] = int(1000 * (n_snapshots - 1) if steps is None else steps)
+            f.attrs["final_time"] = float(times[-1])
+            f.attrs["energy_error"] = 0.0
         _write_common(f, pos_s, vel_s, times, np.full(N, r), density, L, (0.0, Lx, 0.0, Ly, 0.0, Lz),
                       porosity, _contacts_per_grain(n_side, n_side, nz), N)
         _energy(f, np.linspace(t_contact, t_contact + T, 41), 0.5 * m_p * velocity ** 2)

@@ -21,8 +21,9 @@ def files(tmp_path_factory):
     t1 = synthetic.write_synthetic_impact(d / "u300.h5")
     t2 = synthetic.write_synthetic_impact(d / "u100.h5", velocity=100.0, crater_radius=19.0, n_side=32,
                                           Z=4.0, zmodel_depth=3.0, seed=1)
+    # 45 ms: at 600 m/s the transient crater is expected at 40 ms x 1.12 (report: Partial runs)
     t3 = synthetic.write_synthetic_impact(d / "u600.h5", velocity=600.0, crater_radius=13.0, n_side=26,
-                                          nz=12, seed=2)
+                                          nz=12, seed=2, t_end=0.045)
     tb = synthetic.write_synthetic_bed(d / "bed.h5")
     return d, (t1, t2, t3), tb
 
@@ -123,7 +124,7 @@ def test_analyse_files_writes_summary_and_figures(files, tmp_path):
     assert bed["surface_height_measured"] == pytest.approx(tb["surface_height"])
     pytest.importorskip("matplotlib")
     expected = {"pi_scaling.png", "ejecta_velocity.png"} | {
-        f"{lab}_{kind}.png" for lab in ("u300", "u100", "u600") for kind in ("crater", "cross_sections", "zmodel")}
+        f"{lab}_{kind}.png" for lab in ("u300", "u100", "u600") for kind in ("crater", "bed", "cross_sections", "zmodel")}
     assert {p.split("/")[-1] for p in s["figures"]} == expected
     for name in expected:
         data = (out / name).read_bytes()
