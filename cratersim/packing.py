@@ -100,10 +100,11 @@ def _fall(px, py, pz, ri, pos, rad, cs, nx, ny, nz, head, nxt, rmax):
 
 @njit(cache=True)
 def _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz, head, nxt,
-                   s0, s1, Lx, Ly, tol):
+                   s0, s1, leaving, Lx, Ly, tol):
     """Along p(psi) = c0 + rho (cos psi e1 + sin psi e2), psi falling from psi0 to psi_end: the
     first psi at which the grain touches a sphere or a plane other than s0, s1 (psi, code).
-    A support it leaves is searched like the rest: a contact it moves away from does not count."""
+    `leaving`, a support just let go, does not count where it touches at psi0 (the grain leaves it
+    there), only if the path comes back into it."""
     best = psi_end
     what = NONE
     cx = _cell(c0[0], cs, nx)
@@ -116,7 +117,7 @@ def _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz,
         a = rho * (e1[0] * wx + e1[1] * wy + e1[2] * wz)
         b = rho * (e2[0] * wx + e2[1] * wy + e2[2] * wz)
         c = hh - (c0[0] * wx + c0[1] * wy + c0[2] * wz)
-        r = _entry(a, b, c, psi0, best, tol * rho)
+        r = _entry(a, b, c, psi0, best, tol * rho, code != leaving)
         if r > best:
             best = r
             what = code
@@ -137,7 +138,7 @@ def _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz,
                             a = 2.0 * rho * (dx * e1[0] + dy * e1[1] + dz * e1[2])
                             b = 2.0 * rho * (dx * e2[0] + dy * e2[1] + dz * e2[2])
                             c = D * D - d2 - rho * rho
-                            r = _entry(a, b, c, psi0, best, tol * D * D)
+                            r = _entry(a, b, c, psi0, best, tol * D * D, k != leaving)
                             if r > best:
                                 best = r
                                 what = k
@@ -146,13 +147,14 @@ def _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz,
 
 
 @njit(cache=True)
-def _entry(a, b, c, psi0, lo, tol):
+def _entry(a, b, c, psi0, lo, tol, immediate):
     """The largest psi in (lo, psi0] where g = a cos psi + b sin psi - c turns negative as psi
-    falls (g > 0: apart), or -inf.  A contact already touching at psi0 and closing counts at psi0."""
+    falls (g > 0: apart), or -inf.  A contact already touching at psi0 and closing counts at psi0
+    (if immediate)."""
     g0 = a * math.cos(psi0) + b * math.sin(psi0) - c
     dg0 = -a * math.sin(psi0) + b * math.cos(psi0)  # dg/dpsi: closing as psi falls when > 0
     if abs(g0) <= tol:
-        if dg0 > 0.0:
+        if dg0 > 0.0 and immediate:
             return psi0
     elif g0 < 0.0:
         return -np.inf  # already overlapping (round-off): leave it to the relaxation
@@ -234,6 +236,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
         py = ri + uy[i] * (Ly - 2.0 * ri)
         pz = np.inf  # dropped from above everything
         ns = 0  # supports held
+        leaving = NONE  # the support just let go
         falling = True
         done = False
         for it in range(MAX_MOVES):
@@ -247,6 +250,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 sup[0] = what
                 ns = 1
                 falling = False
+                leaving = NONE
                 continue
             if ns == 3:
                 for a in range(3):
@@ -271,6 +275,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                         if za > hz:
                             hz = za
                             drop = a
+                leaving = sup[drop]
                 sup[drop] = sup[2]
                 sup[2] = NONE
                 ns = 2
@@ -287,6 +292,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 if wa < 0.0 or wb < 0.0:
                     # one contact pulls: keep the other (the one with the larger weight)
                     keep = s0 if wa >= wb else s1
+                    leaving = s1 if wa >= wb else s0
                     sup[0] = keep
                     sup[1] = NONE
                     ns = 1
@@ -307,6 +313,10 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                     c0[1] = pos[sp, 1] + off * wy
                     c0[2] = pos[sp, 2] + off * wz
                     ax, ay, az = wx, wy, wz
+                    # a side wall pushes horizontally: the grain stays on the sphere while its
+                    # normal points up (beta = e_z . e_r >= 0), then slides down the wall
+                    bmin = 0.0
+                    lose = -1
                 else:
                     Dj = ri + rad[s0]
                     Dk = ri + rad[s1]
@@ -326,6 +336,12 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                     c0[0] = pos[s0, 0] + t * ax
                     c0[1] = pos[s0, 1] + t * ay
                     c0[2] = pos[s0, 2] + t * az
+                    # e_z = A (p - c_j) + B (p - c_k) + (along the path): A, B >= 0 while
+                    # beta = e_z . e_r is at least beta_A = -a_z rho / (L - t) and beta_B = a_z rho / t
+                    bA = -az * rho / (L - t) if L - t > 1e-12 * L else -np.inf
+                    bB = az * rho / t if t > 1e-12 * L else -np.inf
+                    bmin = max(bA, bB)
+                    lose = 0 if bA >= bB else 1
                 # e1: toward the circle's lowest point
                 gx = az * ax
                 gy = az * ay
@@ -335,6 +351,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                     # axis vertical: no way down along the circle; let go of the upper support
                     za = pos[s0, 2] if s0 >= 0 else -np.inf
                     zb = pos[s1, 2] if s1 >= 0 else -np.inf
+                    leaving = s0 if za >= zb else s1
                     sup[0] = s1 if za >= zb else s0
                     sup[1] = NONE
                     ns = 1
@@ -362,19 +379,35 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                     e2[1] = ry / rl
                     e2[2] = rz / rl
                 psi0 = math.atan2(rl, q1)
-                psi, what = _first_contact(c0, e1, e2, rho, psi0, 0.0, ri, pos, rad, cs, nx, ny, nz,
-                                           head, nxt, s0, s1, Lx, Ly, tol)
+                # beta = cos psi e1_z falls with psi: the roll ends where a contact stops pushing
+                psi_end = math.acos(min(1.0, max(-1.0, bmin / e1[2]))) if bmin > -np.inf else 0.0
+                if psi_end < psi0:
+                    psi, what = _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz,
+                                               head, nxt, s0, s1, leaving, Lx, Ly, tol)
+                else:
+                    psi, what = psi0, NONE
                 px = c0[0] + rho * (math.cos(psi) * e1[0] + math.sin(psi) * e2[0])
                 py = c0[1] + rho * (math.cos(psi) * e1[1] + math.sin(psi) * e2[1])
                 pz = c0[2] + rho * (math.cos(psi) * e1[2] + math.sin(psi) * e2[2])
                 if what == NONE:
-                    done = True  # rests in the groove of the two
-                    break
+                    if psi_end <= 0.0:
+                        done = True  # wedged at the bottom of the groove, both pushing
+                        break
+                    if lose < 0:
+                        falling = True  # off the sphere, down the wall
+                        leaving = NONE
+                        continue
+                    leaving = s0 if lose == 0 else s1
+                    sup[0] = s1 if lose == 0 else s0
+                    sup[1] = NONE
+                    ns = 1
+                    continue
                 if what == FLOOR:
                     done = True
                     break
                 sup[2] = what
                 ns = 3
+                leaving = NONE
                 continue
             # ns == 1
             s0 = sup[0]
@@ -404,7 +437,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
             e2[2] = 0.0
             psi0 = math.atan2(hl, -qz)
             psi, what = _first_contact(c0, e1, e2, D, psi0, 0.5 * math.pi, ri, pos, rad, cs, nx, ny, nz,
-                                       head, nxt, s0, NONE, Lx, Ly, tol)
+                                       head, nxt, s0, NONE, leaving, Lx, Ly, tol)
             px = c0[0] + D * (math.cos(psi) * e1[0] + math.sin(psi) * e2[0])
             py = c0[1] + D * (math.cos(psi) * e1[1] + math.sin(psi) * e2[1])
             pz = c0[2] + D * (math.cos(psi) * e1[2] + math.sin(psi) * e2[2])
@@ -419,6 +452,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 break
             sup[1] = what
             ns = 2
+            leaving = NONE
         if not done:
             stuck += 1
         # keep it inside the box (round-off at the walls)

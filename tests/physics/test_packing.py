@@ -52,9 +52,10 @@ def _held(p, r, normals):
     return False
 
 
-def test_every_grain_rests_on_its_supports():
-    L = 0.02
-    pos, rad, stats = _pack(700, L)
+@pytest.mark.parametrize("spread", [0.0, 0.05])
+def test_every_grain_rests_on_its_supports(spread):
+    L = 0.03
+    pos, rad, stats = _pack(3000, L, seed=4, spread=spread)
     d, s = _pairs(pos, rad, 0)
     for i in range(len(rad)):
         nrm = [(pos[i] - pos[j]) / d[i, j] for j in np.nonzero(d[i] < s[i] * (1 + 1e-7))[0]]
