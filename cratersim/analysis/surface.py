@@ -93,42 +93,95 @@ def surface_points(pos, radius, box_xy, cell, gap=None, block=3) -> SurfacePoint
         e = np.zeros(0)
         return SurfacePoints(e.astype(np.int64), e.astype(np.int64), e, e, e, e.astype(np.int64))
     if gap is not None:
-        # grains of a block from the lowest bottom up; a grain joins the stack while its bottom
-        # is at most `gap` above the highest top below it.  One float sort key: the block
-        # index dominates the height offset.
         block = max(1, int(block))
         nby = (ny + block - 1) // block
         blk = (ix // block) * nby + (iy // block)
-        bot = z[idx] - r[idx]
-        bmin = float(bot.min())
-        span = float((bot - bmin).max()) + 1.0
-        order = np.argsort(blk * span + (bot - bmin), kind="stable")
-        c, t, b = blk[order], top[order], bot[order]
-        starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-        tmin = float(t.min())
-        tspan = float(t.max() - tmin) + 1.0
-        run = np.maximum.accumulate((t - tmin) + c * tspan) - c * tspan + tmin
-        first = np.zeros(len(c), dtype=bool)
-        first[starts] = True
-        prev = np.empty_like(run)
-        prev[1:] = run[:-1]
-        prev[0] = -np.inf
-        broken = ~first & (b - prev > gap)
-        nbreak = np.cumsum(broken)
-        # breaks counted up to each block's first grain (never itself broken) are
-        # subtracted so that the count restarts in every block
-        seg = np.repeat(starts, np.diff(np.r_[starts, len(c)]))
-        keep = np.sort(order[(nbreak - nbreak[seg]) == 0])
-        idx, ix, iy, col, top = idx[keep], ix[keep], iy[keep], col[keep], top[keep]
-    # the highest top per column
-    tmin = float(top.min())
-    tspan = float(top.max() - tmin) + 1.0
-    order = np.argsort(col * tspan + (top - tmin), kind="stable")
-    c = col[order]
-    last = np.flatnonzero(np.r_[c[1:] != c[:-1], True])
-    sel = order[last]
-    g = idx[sel]
-    return SurfacePoints(ix[sel], iy[sel], x[g], y[g], top[sel], g)
+        keep = _stack_mask(blk, z[idx] - r[idx], top, float(gap), ((nx + block - 1) // block) * nby)
+        idx, col, top = idx[keep], col[keep], top[keep]
+    # the highest top per column (a scatter-max, no sort); of equal tops the grain of the largest
+    # index, so the result does not depend on the order of the grains here
+    hmax = np.full(nx * ny, -np.inf)
+    np.maximum.at(hmax, col, top)
+    at_max = top == hmax[col]
+    who = np.full(nx * ny, -1, dtype=np.int64)
+    np.maximum.at(who, col[at_max], idx[at_max])
+    cols = np.flatnonzero(who >= 0)
+    g = who[cols]
+    return SurfacePoints(cols // ny, cols % ny, x[g], y[g], hmax[cols], g)
+
+
+def _stack_sorted(blk, bot, top, gap) -> np.ndarray:
+    """Mask of the grains in their block's lowest contiguous stack, by a scan of the grains of
+    each block from the lowest bottom up: a grain joins the stack while its bottom is at most
+    ``gap`` above the highest top below it.  One float sort key: the block index dominates the
+    height offset.  (Grains of equal key are kept or dropped together, so the sort need not be
+    stable.)"""
+    keep = np.zeros(len(blk), dtype=bool)
+    if blk.size == 0:
+        return keep
+    bmin = float(bot.min())
+    span = float((bot - bmin).max()) + 1.0
+    order = np.argsort(blk * span + (bot - bmin))
+    c, t, b = blk[order], top[order], bot[order]
+    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    tmin = float(t.min())
+    tspan = float(t.max() - tmin) + 1.0
+    run = np.maximum.accumulate((t - tmin) + c * tspan) - c * tspan + tmin
+    first = np.zeros(len(c), dtype=bool)
+    first[starts] = True
+    prev = np.empty_like(run)
+    prev[1:] = run[:-1]
+    prev[0] = -np.inf
+    broken = ~first & (b - prev > gap)
+    nbreak = np.cumsum(broken)
+    # breaks counted up to each block's first grain (never itself broken) are
+    # subtracted so that the count restarts in every block
+    seg = np.repeat(starts, np.diff(np.r_[starts, len(c)]))
+    keep[order[(nbreak - nbreak[seg]) == 0]] = True
+    return keep
+
+
+MAX_BINS = 1 << 22
+
+
+def _stack_mask(blk, bot, top, gap, nblocks) -> np.ndarray:
+    """:func:`_stack_sorted`, sorting only the blocks that may hold a break.
+
+    A block cannot hold one when the intervals ``[bottom, top + gap]`` of its grains cover
+    ``[lowest bottom, highest bottom]`` without a hole: then every grain's bottom lies within
+    ``gap`` of the top of a grain with a lower bottom.  That is checked on height bins of width
+    ``w = gap / 2`` marking only the bins an interval covers whole (so a hole is never missed;
+    a block with an unmarked bin is merely sorted); the whole bed when the bins would be too
+    many.  Exactly the grains of :func:`_stack_sorted`, in about a fifth of its time for a bed
+    whose grains are not stored in height order."""
+    n = blk.size
+    if n == 0 or not gap > 0:
+        return _stack_sorted(blk, bot, top, gap)
+    w = 0.5 * gap
+    zlo = float(bot.min())
+    nb = int(np.floor((float(top.max()) + gap - zlo) / w)) + 2
+    if nb * nblocks > MAX_BINS:
+        return _stack_sorted(blk, bot, top, gap)
+    u = (bot - zlo) / w
+    k0 = np.ceil(u).astype(np.int64)                                   # first bin inside [bot, top + gap]
+    k1 = np.floor((top + gap - zlo) / w).astype(np.int64)              # one past the last
+    ok = k1 > k0
+    base = blk.astype(np.int64) * nb
+    diff = (np.bincount(base[ok] + k0[ok], minlength=nblocks * nb)
+            - np.bincount(base[ok] + k1[ok], minlength=nblocks * nb))
+    cover = np.cumsum(diff.reshape(nblocks, nb), axis=1)
+    lo = np.full(nblocks, nb, dtype=np.int64)                          # bins to check per block:
+    np.minimum.at(lo, blk, k0)                                         # from the lowest bottom's
+    hi = np.full(nblocks, -1, dtype=np.int64)                          # first bin inside
+    np.maximum.at(hi, blk, np.floor(u).astype(np.int64))               # to the bin of the highest bottom
+    kk = np.arange(nb)
+    hole = (cover == 0) & (kk[None, :] >= lo[:, None]) & (kk[None, :] <= hi[:, None])
+    bad = hole.any(axis=1)
+    keep = np.ones(n, dtype=bool)
+    sel = bad[blk]
+    if sel.any():
+        keep[sel] = _stack_sorted(blk[sel], bot[sel], top[sel], gap)
+    return keep
 
 
 def surface_height_map(pos, radius, box_xy, cell, gap=None, block=3) -> np.ndarray:

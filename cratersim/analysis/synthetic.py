@@ -213,7 +213,7 @@ def write_synthetic_impact(path, *, n_side=28, nz=16, grain_radius=1e-3, crater_
                            t_contact=0.0, Z=3.0, zmodel_depth=0.0, mu=0.41,
                            velocity=300.0, proj_radius=3e-3, proj_density=2700.0, density=2650.0,
                            g=9.8, jitter=0.2, impact_offset=(0.3, -0.2), seed=0, complete=True,
-                           title="synthetic", wall_time=100.0, steps=None) -> dict:
+                           title="synthetic", wall_time=100.0, steps=None, shuffle=False) -> dict:
     """Write a synthetic impact file (see the module docstring); return the true values.
 
     Lengths crater_radius (R_f) and zmodel_depth are in grain radii; impact_offset is the
@@ -221,7 +221,9 @@ def write_synthetic_impact(path, *, n_side=28, nz=16, grain_radius=1e-3, crater_
     except t_contact (the contact time itself; snapshots run from t_contact to t_contact + t_end).
     complete, wall_time, steps (default 1000 per snapshot interval): the root attributes a run
     that reached its end writes (complete False: none of them, as a run stopped by --until);
-    title: the deck's title.
+    title: the deck's title.  shuffle: store the grains in a random order (as a deposited bed's
+    ids are, rather than in lattice order); the per-grain random draws (push, launch angle)
+    then fall on other grains: an equivalent synthetic run, not the same one reordered.
     """
     import h5py
 
@@ -229,6 +231,8 @@ def write_synthetic_impact(path, *, n_side=28, nz=16, grain_radius=1e-3, crater_
     rng = np.random.default_rng(seed)
     pos0, L = lattice_bed(n_side, n_side, nz, r, jitter, rng)
     N = len(pos0)
+    if shuffle:
+        pos0 = pos0[np.random.default_rng(seed + 7919).permutation(N)]
     Lx = Ly = 2 * r * n_side
     Lz = 4 * r * nz
     xi = 0.5 * Lx + impact_offset[0] * r
