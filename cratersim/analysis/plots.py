@@ -48,8 +48,11 @@ def _adjust(fig):
     fig.subplots_adjust(left=0.14, right=0.96, bottom=0.12, top=0.90)
 
 
+DPI = 110
+
+
 def _save(fig, path):
-    fig.savefig(str(path), dpi=110)
+    fig.savefig(str(path), dpi=DPI)
     return str(path)
 
 
@@ -72,8 +75,33 @@ def _scale_R(run) -> float:
         return 10.0 * run["impact"]["radius"]
 
 
-def _draw_section(ax, sec, fd, xlim, zlim, colour_ejected=True):
-    from matplotlib.collections import EllipseCollection
+def disc_image(x, z, r, colours, xlim, zlim, px):
+    """An RGB image (rows from the top, zlim[1], down) of discs of radius r at (x, z) in their
+    colours on white, ``px`` pixels per unit length: the grains at true size, drawn by stamping
+    one disc mask per radius class instead of one vector path per grain (a 384,000-grain
+    bed's slab is 8,000 grains)."""
+    W = max(1, int(round((xlim[1] - xlim[0]) * px)))
+    H = max(1, int(round((zlim[1] - zlim[0]) * px)))
+    img = np.ones((H, W, 3))
+    if len(x) == 0:
+        return img
+    cx = (np.asarray(x) - xlim[0]) * px - 0.5               # pixel centres at integer + 0.5
+    cz = (zlim[1] - np.asarray(z)) * px - 0.5
+    rp = np.asarray(r) * px
+    rmax = int(np.ceil(float(rp.max()))) + 1
+    oy, ox = np.mgrid[-rmax:rmax + 1, -rmax:rmax + 1]
+    ox, oy = ox.ravel(), oy.ravel()
+    ix0, iy0 = np.rint(cx).astype(np.int64), np.rint(cz).astype(np.int64)
+    X = ix0[:, None] + ox[None, :]
+    Y = iy0[:, None] + oy[None, :]
+    inside = (X - cx[:, None]) ** 2 + (Y - cz[:, None]) ** 2 <= rp[:, None] ** 2
+    inside &= (X >= 0) & (X < W) & (Y >= 0) & (Y < H)
+    g = np.broadcast_to(np.arange(len(cx))[:, None], X.shape)
+    img[Y[inside], X[inside]] = np.asarray(colours, dtype=float)[g[inside]]
+    return img
+
+
+def _draw_section(ax, sec, fd, xlim, zlim, colour_ejected=True, px=None):
     from matplotlib.patches import Circle
 
     x = np.asarray(sec["x"], dtype=float)
@@ -85,13 +113,20 @@ def _draw_section(ax, sec, fd, xlim, zlim, colour_ejected=True):
     col = SAND[np.mod(layer[m], 2)].copy()
     if colour_ejected:
         col[ej[m]] = EJECTED
-    d = 2e3 * r[m]
-    ax.add_collection(EllipseCollection(d, d, np.zeros(int(m.sum())), units="xy",
-                                        offsets=np.column_stack([1e3 * x[m], 1e3 * z[m]]),
-                                        offset_transform=ax.transData, facecolors=col, edgecolors="none"))
+    if px is None:
+        # the axes' own resolution (equal aspect: the smaller of the two scales), at least 3
+        # pixels per grain radius
+        fig = ax.figure
+        b = ax.get_position()
+        wpx, hpx = b.width * fig.get_figwidth() * DPI, b.height * fig.get_figheight() * DPI
+        px = min(wpx / (xlim[1] - xlim[0]), hpx / (zlim[1] - zlim[0]))
+        px = max(px, 3.0 / max(float(np.min(r)) if r.size else 1e-3, 1e-9))
+    img = disc_image(x[m], z[m], r[m], col, xlim, zlim, px)
+    ax.imshow(img, extent=(1e3 * xlim[0], 1e3 * xlim[1], 1e3 * zlim[0], 1e3 * zlim[1]),
+              interpolation="nearest", origin="upper")
     if sec.get("projectile") is not None:
-        px, pz = sec["projectile"]
-        ax.add_patch(Circle((1e3 * px, 1e3 * pz), 1e3 * fd["projectile_radius"], facecolor="0.45",
+        qx, qz = sec["projectile"]
+        ax.add_patch(Circle((1e3 * qx, 1e3 * qz), 1e3 * fd["projectile_radius"], facecolor="0.45",
                             edgecolor="k", lw=0.5))
     ax.axhline(0.0, color="k", lw=0.5, ls=":")
     ax.set_xlim(1e3 * xlim[0], 1e3 * xlim[1])
@@ -121,11 +156,11 @@ def plot_bed_section(run, png):
     ax_h = 9.0 * 0.92 * (zhi - zlo) / w           # the axes' height at equal aspect (inches)
     fig = _figure(9.0, max(1.8, ax_h / 0.72))
     ax = fig.add_subplot(1, 1, 1)
+    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.16, top=0.88)
     _draw_section(ax, sec, fd, (bx[0], bx[1]), (zlo, zhi), colour_ejected=False)
     ax.set_title(_title(run, f"the bed before impact (first snapshot), |y - y_impact| < "
                              f"{1e3 * fd['slab']:.1f} mm, {len(sec['x'])} grains; bands of "
                              f"{1e3 * fd['layer_thickness']:.0f} mm of initial depth"), fontsize=9)
-    fig.subplots_adjust(left=0.07, right=0.99, bottom=0.16, top=0.88)
     return _save(fig, png)
 
 
@@ -141,8 +176,9 @@ def plot_cross_sections(run, png):
     n = len(secs)
     fig = _figure(3.6 * n + 0.4, 0.8 * 3.6 * (zhi - zlo) / (2 * half) / 0.64)
     k = fd.get("time_scale")
-    for j, sec in enumerate(secs):
-        ax = fig.add_subplot(1, n, j + 1)
+    axes = [fig.add_subplot(1, n, j + 1) for j in range(n)]
+    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.16, top=0.80, wspace=0.28)
+    for ax, sec in zip(axes, secs):
         _draw_section(ax, sec, fd, (-half, half), (zlo, zhi))
         target = (f"paper's {sec['name']}" + (f" x {k:.2f}" if k and abs(k - 1) > 0.005 else "")
                   if sec.get("target") is not None else "")
@@ -150,7 +186,6 @@ def plot_cross_sections(run, png):
         ax.set_title(f"t = {1e3 * sec['time']:.1f} ms after contact\n({target}){extra}", fontsize=8)
     fig.suptitle(_title(run, f"cross sections |y - y_impact| < {1e3 * fd['slab']:.1f} mm "
                              f"(orange: launched ejecta)"), fontsize=9)
-    fig.subplots_adjust(left=0.06, right=0.99, bottom=0.16, top=0.80, wspace=0.28)
     return _save(fig, png)
 
 
