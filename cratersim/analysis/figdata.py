@@ -11,7 +11,7 @@ after contact, scaled to the run by :func:`cratersim.analysis.paper.time_scale` 
 paper's run, 1/2 at 4 g and equal pi_2); each section says its target and its actual time, and
 ``beyond_end`` when the run ends before the target (the last snapshot is shown then).  Per grain:
 ``x``, ``z``, ``layer`` (its initial depth below L in bands of 10 grain radii,
-``floor((L - z0) / (10 r_g))``, the paper's colour layers) and ``ejected`` (1 if launched by
+``floor(max(L - z0, 0) / (10 r_g))``, the paper's colour layers) and ``ejected`` (1 if launched by
 then).  ``r``: the grain radius (one number when all are equal, else one per grain).
 ``projectile``: its (x, z) at that time (null when its centre is further than a + slab from the
 plane).
@@ -76,7 +76,7 @@ def cross_sections(f, imp, t_contact, slab=None) -> dict:
     rad = np.asarray(f["grains/radius"], dtype=float)
     pos_ds = f["snapshots/pos"]
     p0 = np.asarray(pos_ds[0])
-    layer = np.floor((L - p0[:, 2]) / (LAYER * rg))
+    layer = np.floor(np.maximum(L - p0[:, 2], 0.0) / (LAYER * rg))    # grains above L: the top layer
     layer = np.where(np.isfinite(layer), layer, -1).astype(np.int64)
     lt = (np.asarray(f["ejecta/launch_time"], dtype=float) if "ejecta" in f and "launch_time" in f["ejecta"]
           else np.full(len(rad), np.nan))

@@ -71,6 +71,10 @@ def jsonable(obj):
     if isinstance(obj, dict):
         return {str(k): jsonable(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
+        if obj and all(type(v) is float or type(v) is int for v in obj):    # fast path: figure data
+            a = np.asarray(obj, dtype=float)
+            if np.isfinite(a).all():
+                return list(obj)
         return [jsonable(v) for v in obj]
     if isinstance(obj, np.ndarray):
         return jsonable(obj.tolist())
