@@ -20,7 +20,8 @@ of each of its figures, and is drawn with open markers or dashed lines in the fi
 * ``pi_scaling.png`` (Fig. 4): pi_2 - pi_R of all runs, the fit (with its 1-sigma K and beta
   from three runs on), the paper's law and the experimental lines.
 * ``ejecta_velocity.png`` (Fig. 5): V(>v)/R^3 against v/sqrt(gR) per run with its fitted
-  slope, and the slope -3 mu (mu = 0.41) of Housen & Holsapple (2011) for sand.
+  slope (dashed, over the fitted range), and the slope -3 mu (mu = 0.41) of Housen & Holsapple
+  (2011) for sand.
 """
 from __future__ import annotations
 
@@ -318,12 +319,14 @@ def plot_ejecta_velocity(summary, png):
         any_norm |= bool(ej.get("normalised"))
         part = _partial(r)
         c = f"C{k % 10}"
+        fitted = ej.get("e") is not None and ej.get("fit_lo") and ej.get("fit_hi")
+        slope = (f": fitted slope {-ej['e']:.2f}" + (f" +- {ej['e_err']:.2f}" if ej.get("e_err") else "")
+                 if fitted else "")
         ax.loglog(v, V, ":" if part else "-", drawstyle="steps-pre", color=c,
-                  label=r["label"] + (" (PARTIAL)" if part else ""))
-        if ej.get("e") is not None and ej.get("fit_lo") and ej.get("fit_hi"):
+                  label=r["label"] + (" (PARTIAL)" if part else "") + slope)
+        if fitted:
             xx = np.geomspace(ej["fit_lo"], ej["fit_hi"], 20)
-            ax.loglog(xx, ej["C"] * xx ** (-ej["e"]), "--", color=c, lw=1.5,
-                      label=f"fit slope {-ej['e']:.2f}" + (f" +- {ej['e_err']:.2f}" if ej.get("e_err") else ""))
+            ax.loglog(xx, ej["C"] * xx ** (-ej["e"]), "--", color=c, lw=1.5)
             if anchor is None or (anchor[2] and not part):
                 xm = float(np.sqrt(ej["fit_lo"] * ej["fit_hi"]))
                 anchor = (xm, ej["C"] * xm ** (-ej["e"]), part, ej["fit_lo"], ej["fit_hi"])

@@ -182,7 +182,7 @@ def test_partial_run_is_labelled_partial_everywhere(built, monkeypatch):
     plots.plot_pi_scaling({"scaling": summ["scaling"], "runs": full}, "x.png")
     assert any("PARTIAL" in t for t in drawn[-1].axes[0].get_legend_handles_labels()[1])
     plots.plot_ejecta_velocity({"runs": full}, "x.png")
-    assert "synth_partial (PARTIAL)" in drawn[-1].axes[0].get_legend_handles_labels()[1]
+    assert any(t.startswith("synth_partial (PARTIAL)") for t in drawn[-1].axes[0].get_legend_handles_labels()[1])
 
 
 def test_run_status_rules():
