@@ -101,6 +101,26 @@ def test_a_fast_contact_shrinks_dt_at_once_to_its_step(walls):
     assert dt < 0.7 * _dt_target(0.0)
 
 
+def test_fast_grains_with_nothing_to_hit_do_not_count():
+    """A grain in free flight with no listed partner, one sliding along a wall, one rising above
+    the top of a box without a lid: none closes on anything, dt stays at the Rayleigh step."""
+    sim = _pair(gap=0.5 * R, walls=True)  # the pair 0.5 R apart: beyond the skin, not listed
+    s = sim.state
+    first = s.pid == 0
+    s.vel[first] = [0.0, 50.0, 50.0]       # along the x- wall it is next to
+    s.vel[~first] = [0.0, -40.0, 0.0]       # free flight, away from the first one
+    assert _run(sim, 4 * K.DT_EVERY, 5) == [] and sim.dt == _dt_target(0.0)
+    first = s.pid == 0                      # (a list build sorts the grains: find it again)
+    s.pos[first, 2] = sim.deck.box.size[2] + 0.5 * R  # above the box (no lid), rising, by the wall
+    sim.ip[8] = 1
+    assert _run(sim, 8 * K.DT_EVERY, 5) == [] and sim.dt == _dt_target(0.0)
+    first = s.pid == 0
+    assert s.wslot[first][0] >= 0 and s.pos[first, 2][0] > sim.deck.box.size[2]
+    s.vel[first] = [-50.0, 0.0, 0.0]        # now toward the wall: counted
+    seq = _run(sim, 10 * K.DT_EVERY, 5)
+    assert seq[0] == (9 * K.DT_EVERY, pytest.approx(_dt_target(50.0, walls=True), rel=1e-9))
+
+
 def test_a_quiet_flow_grows_dt_by_at_most_the_factor_and_never_past_the_rayleigh_step():
     sim = _pair()
     dtmax = float(sim.fp[13])
