@@ -302,12 +302,15 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
     wall = _time.time() - progress.get("wall_start", _time.time())
     out.attrs(None, complete=True, wall_time=wall, steps=sim.step, final_time=sim.time, energy_error=err)
     nej = int(np.sum(~np.isnan(ej["launch_time"])))
+    pg = out.f["projectile"] if "projectile" in out.f else {}
+    dts = pg["dt"][...] if "dt" in pg else np.array([sim.dt])
     out.close()
     _write_xdmf(out_path)
     if ckpt.exists() and is_writer():
         ckpt.unlink()
     console.table(f"impact written to {out_path}", [
         ("grains", s.n), ("simulated time", f"{sim.time:.4g} s"), ("steps", sim.step),
+        ("time step", f"{dts.min():.3g} .. {dts.max():.3g} s (time.adaptive)" if sim.adaptive else f"{sim.dt:.3g} s"),
         ("first contact", "none" if tc is None else f"{tc:.4g} s"),
         ("ejected grains", nej), ("grains that left the box", int(esc["flag"].sum())),
         ("energy budget error", f"{err:.2e} of the projectile's kinetic energy"),
