@@ -125,7 +125,8 @@ def choose_rate(deck, pr: dict, measure: bool | None, warn) -> dict:
             date = rec["date"][:16].replace("T", " ")
             return dict(rate=float(rec["rate"]), source="recorded",
                         detail=f"last run on this host {date} UTC: {rec['stage']} of {rec['grains']} grains, "
-                               f"{rec['steps']} steps, {rec['threads']} thread{'s' * (rec['threads'] != 1)}",
+                               f"{rec['steps']} steps{_in(rec.get('wall_s'))}, {rec['threads']} "
+                               f"thread{'s' * (rec['threads'] != 1)}",
                         recorded=rec, threads=threads)
     if measure is not False:
         busy = _load_average()
@@ -146,6 +147,13 @@ def choose_rate(deck, pr: dict, measure: bool | None, warn) -> dict:
     return dict(rate=rate, source="nominal",
                 detail="nominal, not measured (2 threads, 25k settled bed, 2-core development machine)",
                 threads=threads)
+
+
+def _in(wall) -> str:
+    try:
+        return f" in {_hms(float(wall))}" if wall is not None and float(wall) > 0 else ""
+    except (TypeError, ValueError):
+        return ""
 
 
 def _load_average():

@@ -90,7 +90,7 @@ def test_json_recorded_rate_of_this_host_and_thread_count(deck, tmp_path):
     r = run("check", deck, "--threads", "1", rates=rates)
     rows = table(r.stdout)
     assert rows["rate"] == ("1.23e+06 particle-steps/s: last run on this host 2026-12-20 10:00 UTC: deposit of "
-                            "200 grains, 5000 steps, 1 thread"), rows
+                            "200 grains, 5000 steps in 3 s, 1 thread"), rows
     assert rows["particle-steps"] == f"{js['particle_steps']:.3g}"
     assert rows["memory estimate"].startswith(f"{js['memory_mb']:.1f} MB")
     assert rows["predicted wall time"].split(" at most")[0] in (f"{js['predicted_s']:.3g} s",
