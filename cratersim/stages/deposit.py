@@ -168,19 +168,21 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until):
             if r == "until":
                 out.close()
                 return dict(status="until", checkpoint=str(ckpt), time=sim.time)
-            if r != "stopped" and not _settled(sim, deck) and not p["settled"]:
+            ok = r == "stopped" or _settled(sim, deck)
+            if not ok and not p["settled"]:
                 console.warn(f"the bed still moves {deck.deposit.final_settle_time:g} s after the last modulus ramp "
                              f"stage, as it did before the ramp (largest speed {sim.max_speed():.3g} m/s)")
-            elif r != "stopped" and not _settled(sim, deck):
+            elif not ok:
                 # the fall had settled: the ramp set the bed moving
                 runner.checkpoint()
                 out.close()
                 raise StabilityError(
                     f"the bed still moves {deck.deposit.final_settle_time:g} s after the last modulus ramp stage "
                     f"(largest speed {sim.max_speed():.3g} m/s, deposit.settle_speed = {deck.deposit.settle_speed:g}"
-                    f" m/s): no bed written (the state is in {ckpt}). Raise deposit.final_settle_time or "
+                    f" m/s): {out_path} is left an unfinished deposit (no /bed, no /state; an impact refuses it), the "
+                    f"state is in {ckpt}. Raise deposit.final_settle_time or "
                     f"deposit.ramp_stage_time, or use more deposit.ramp_stages.")
-            p["settled"] = r == "stopped" or _settled(sim, deck)
+            p["settled"] = ok
             p["phase"] = "done"
         runner.observe(force_all=True)
     return _finish(sim, out, p, deck, console, ckpt)
