@@ -142,45 +142,67 @@ def _stack_sorted(blk, bot, top, gap) -> np.ndarray:
 
 
 MAX_BINS = 1 << 22
+CAP_QUANTILE = 0.995
 
 
 def _stack_mask(blk, bot, top, gap, nblocks) -> np.ndarray:
-    """:func:`_stack_sorted`, sorting only the blocks that may hold a break.
+    """:func:`_stack_sorted`, sorting only the grains that may lie above a break.
 
-    A block cannot hold one when the intervals ``[bottom, top + gap]`` of its grains cover
-    ``[lowest bottom, highest bottom]`` without a hole: then every grain's bottom lies within
-    ``gap`` of the top of a grain with a lower bottom.  That is checked on height bins of width
-    ``w = gap / 2`` marking only the bins an interval covers whole (so a hole is never missed;
-    a block with an unmarked bin is merely sorted); the whole bed when the bins would be too
-    many.  Exactly the grains of :func:`_stack_sorted`, in about a fifth of its time for a bed
-    whose grains are not stored in height order."""
+    Height bins of width ``w = gap / 2`` from the lowest bottom up to a cap (the 99.5 % quantile
+    of a sample of the tops plus 2 gap) mark the bins that a grain's interval ``[bottom, top + gap]`` covers
+    whole.  In each block the heights from its lowest bottom up to its first unmarked bin are
+    then covered without a hole, so every grain whose bottom lies below that bin is within ``gap``
+    of the top of a grain with a lower bottom: it is in the stack, with every grain below it.
+    Only the grains at or above a block's first unmarked bin (ejecta in flight, grains above a
+    void, grains above the cap) are sorted, each block's determined part standing in as one grain
+    (its lowest bottom, its highest top).  Exactly the grains of :func:`_stack_sorted` (marking
+    only whole bins never hides a hole), in about a fifth of its time on a bed whose grains are
+    not stored in height order."""
     n = blk.size
     if n == 0 or not gap > 0:
         return _stack_sorted(blk, bot, top, gap)
     w = 0.5 * gap
     zlo = float(bot.min())
-    nb = int(np.floor((float(top.max()) + gap - zlo) / w)) + 2
+    cap = float(np.quantile(top[::max(1, n // 20000)], CAP_QUANTILE)) + 2.0 * gap   # of a sample: any cap is exact
+    nb = max(1, int(np.ceil((cap - zlo) / w)))
     if nb * nblocks > MAX_BINS:
         return _stack_sorted(blk, bot, top, gap)
+    blk = blk.astype(np.int64)
     u = (bot - zlo) / w
     k0 = np.ceil(u).astype(np.int64)                                   # first bin inside [bot, top + gap]
-    k1 = np.floor((top + gap - zlo) / w).astype(np.int64)              # one past the last
+    k1 = np.minimum(np.floor((top + gap - zlo) / w).astype(np.int64), nb)   # one past the last
     ok = k1 > k0
-    base = blk.astype(np.int64) * nb
-    diff = (np.bincount(base[ok] + k0[ok], minlength=nblocks * nb)
-            - np.bincount(base[ok] + k1[ok], minlength=nblocks * nb))
-    cover = np.cumsum(diff.reshape(nblocks, nb), axis=1)
-    lo = np.full(nblocks, nb, dtype=np.int64)                          # bins to check per block:
-    np.minimum.at(lo, blk, k0)                                         # from the lowest bottom's
-    hi = np.full(nblocks, -1, dtype=np.int64)                          # first bin inside
-    np.maximum.at(hi, blk, np.floor(u).astype(np.int64))               # to the bin of the highest bottom
+    row = nb + 1                                                       # bins 0 .. nb-1 and a spill bin
+    base = blk * row
+    diff = (np.bincount(base[ok] + k0[ok], minlength=nblocks * row)
+            - np.bincount(base[ok] + k1[ok], minlength=nblocks * row))
+    cover = np.cumsum(diff.reshape(nblocks, row), axis=1)[:, :nb]
+    lo = np.full(nblocks, nb, dtype=np.int64)
+    np.minimum.at(lo, blk, k0)                                         # the lowest bottom's first bin inside
     kk = np.arange(nb)
-    hole = (cover == 0) & (kk[None, :] >= lo[:, None]) & (kk[None, :] <= hi[:, None])
-    bad = hole.any(axis=1)
-    keep = np.ones(n, dtype=bool)
-    sel = bad[blk]
-    if sel.any():
-        keep[sel] = _stack_sorted(blk[sel], bot[sel], top[sel], gap)
+    hole = (cover <= 0) & (kk[None, :] >= lo[:, None])
+    first = np.where(hole.any(axis=1), hole.argmax(axis=1), nb)        # first unmarked bin (nb: none)
+    hole_z = zlo + first * w
+    und = bot >= hole_z[blk]                                           # above the first hole: undetermined
+    keep = ~und
+    if not und.any():
+        return keep
+    # each block's determined grains as one grain: lowest bottom, highest top (only the blocks
+    # with undetermined grains)
+    ub = np.unique(blk[und])
+    inub = np.zeros(nblocks, dtype=bool)
+    inub[ub] = True
+    det = ~und & inub[blk]
+    has = np.zeros(nblocks, dtype=bool)
+    has[blk[det]] = True
+    vbot = np.full(nblocks, np.inf)
+    np.minimum.at(vbot, blk[det], bot[det])
+    vtop = np.full(nblocks, -np.inf)
+    np.maximum.at(vtop, blk[det], top[det])
+    vb = ub[has[ub]]
+    sb = np.r_[vb, blk[und]]
+    res = _stack_sorted(sb, np.r_[vbot[vb], bot[und]], np.r_[vtop[vb], top[und]], gap)
+    keep[und] = res[vb.size:]
     return keep
 
 
