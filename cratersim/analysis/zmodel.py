@@ -34,8 +34,9 @@ the surface level further out are rim uplift or grains jostled by the passing wa
 residuals.  It is minimised over Z in [2.05, 8] by a golden-section search (bracketed by a
 coarse scan) for each depth of a grid of ``n_depth`` depths over [0, depth_max] (default:
 the median launch distance), then refined by a golden-section search in depth between the
-neighbours of the best grid depth.  The search uses at most ``max_grains`` grains (a fixed,
-seeded subsample); the reported residual is over all grains used.
+neighbours of the best grid depth (tolerances Z_TOL = 1e-4 in Z, DEPTH_TOL = 1e-4 depth_max).
+The search uses at most ``max_grains`` grains (a fixed, seeded subsample); the reported
+residual is over all grains used.
 """
 from __future__ import annotations
 
@@ -45,6 +46,8 @@ import numpy as np
 
 CLIP = float(np.log(10.0))
 Z_BOUNDS = (2.05, 8.0)
+Z_TOL = 1e-4          # golden-section tolerance in Z
+DEPTH_TOL = 1e-4      # ... in the centre depth, as a share of depth_max
 _GR = (np.sqrt(5.0) - 1.0) / 2.0
 
 
@@ -219,7 +222,7 @@ def fit_zmodel(initial_pos, launch_pos, impact_point, surface_level, *, Z_bounds
             a, b = zs[max(i - 1, 0)], zs[min(i + 1, len(zs) - 1)]
         else:
             a, b = bracket
-        Z, fz, _ = golden_section(lambda z: obj(z, depth), a, b, tol=1e-5)
+        Z, fz, _ = golden_section(lambda z: obj(z, depth), a, b, tol=Z_TOL)
         return Z, fz
 
     depths = np.linspace(0.0, depth_max, n_depth) if fit_depth and depth_max > 0 else np.array([0.0])
@@ -236,7 +239,7 @@ def fit_zmodel(initial_pos, launch_pos, impact_point, surface_level, *, Z_bounds
             cache[d] = Z
             return fz
 
-        dref, fref, _ = golden_section(fd, lo, hi, tol=1e-6 * max(depth_max, 1e-30))
+        dref, fref, _ = golden_section(fd, lo, hi, tol=DEPTH_TOL * max(depth_max, 1e-30))
         if fref <= grid[i][1]:
             db, Zb = float(dref), cache[dref]
     resid = full(Zb, db)
