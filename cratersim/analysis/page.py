@@ -7,7 +7,8 @@ edit it by hand.  :func:`page_text` returns the Markdown, :func:`write_page` wri
 * The comparison table: one row per quantity and run group: the paper's value (and where it
   comes from), cratersim's (the mean over the group's complete runs; a group of partial runs
   only is labelled PARTIAL), the difference, the scatter (the sample standard deviation over
-  the group's seeds, else "n/a (one seed)") and the runs.
+  the group's seeds, else "n/a (one seed)"), the runs, and their wall time, particle-steps
+  and machine.
 * The runs table: per run its status (complete or PARTIAL, with the reason), parameters, end
   time, wall time, particle-steps, machine, the command that made it and a link to its deck
   (given in full at the end of the page).
@@ -111,6 +112,7 @@ def _difference(key, ours, theirs, std, scale, unit):
 def comparison_rows(summary) -> list[list[str]]:
     rows = []
     groups = summary.get("groups") or []
+    cost = _group_costs(summary)
     for key, name, scale, unit in QUANTITIES:
         for g in groups:
             st = g["stats"][key]
@@ -126,8 +128,25 @@ def comparison_rows(summary) -> list[list[str]]:
             scat = (f"{_f(std, scale)} {unit}".replace(" %", " %").strip() + f" (std of {st['n']} seeds)"
                     if std is not None else (st["scatter_note"] or NA))
             runs = ", ".join(lab + (" (PARTIAL)" if lab in _partial_labels(summary) else "") for lab in g["used"])
-            rows.append([name, ptxt, g["group"], val, _difference(key, ours, theirs, std, scale, unit), scat, runs])
+            rows.append([name, ptxt, g["group"], val, _difference(key, ours, theirs, std, scale, unit), scat, runs,
+                         cost[g["group"]]])
     return rows
+
+
+def _cost(run) -> str:
+    """A run's wall time, particle-steps and machine, in one cell."""
+    info = run.get("run_info") or {}
+    ps = info.get("particle_steps")
+    return (f"{run['label']}: " + (_hms(info.get("wall_time")) if info.get("wall_time") is not None
+                                   else "wall time not recorded")
+            + ", " + (f"{ps:.3g} particle-steps" if ps else "particle-steps not recorded")
+            + ", " + (info.get("machine") or "machine not recorded"))
+
+
+def _group_costs(summary) -> dict:
+    by = {r["label"]: r for r in summary.get("runs") or []}
+    return {g["group"]: "; ".join(_cost(by[lab]) for lab in g["used"] if lab in by)
+            for g in summary.get("groups") or []}
 
 
 def _partial_labels(summary):
@@ -294,7 +313,8 @@ def page_text(summary, outdir, page_path) -> str:
     L += ["## Comparison with the paper", ""]
     rows = comparison_rows(summary)
     if rows:
-        L += _table(["quantity", "the paper", "run group", "cratersim", "difference", "scatter", "runs"], rows)
+        L += _table(["quantity", "the paper", "run group", "cratersim", "difference", "scatter", "runs",
+                     "wall time, particle-steps, machine"], rows)
     else:
         L += ["No impact run was analysed."]
     L += ["", "Definitions: the crater radius is where the azimuthally averaged surface (column tops) "

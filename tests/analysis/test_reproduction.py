@@ -124,7 +124,8 @@ def test_page_table_and_all_figures_from_summaries_alone(built):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 5000, name
     md = pg.read_text()
     (header, rows), *_ = tables(md)
-    assert header == ["quantity", "the paper", "run group", "cratersim", "difference", "scatter", "runs"]
+    assert header == ["quantity", "the paper", "run group", "cratersim", "difference", "scatter", "runs",
+                      "wall time, particle-steps, machine"]
     groups = ["synth_partial", "synth_u100", "synth_u300", "synth_u600"]
     assert [(r[0], r[2]) for r in rows] == [(q, g) for q in QUANTITY_NAMES for g in groups]
     by = {(r[0], r[2]): r for r in rows}
@@ -135,6 +136,8 @@ def test_page_table_and_all_figures_from_summaries_alone(built):
     assert "0.89 pi_2^-0.165" in by[("pi_R at the run's pi_2", "synth_u600")][1]
     assert by[("fitted Z", "synth_u100")][3].startswith("4")
     assert by[("porosity", "synth_u300")][1] == "about 43 %"
+    assert radius[7] == ("synth_u300: 100.0 s, 1.38e+08 particle-steps, synthetic (write_synthetic_impact); "
+                         "synth_u300_seed2: 100.0 s, 1.38e+08 particle-steps, machine not recorded")
     # provenance: deck, command, wall time, particle-steps, machine for every run
     runs_tab = next(t for t in tables(md) if t[0][0] == "run" and "command" in t[0])
     cols = runs_tab[0]
