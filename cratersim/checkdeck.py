@@ -132,17 +132,19 @@ def choose_rate(deck, pr: dict, measure: bool | None, warn) -> dict:
         busy = _load_average()
         if busy is not None:
             warn(f"this machine is busy (load average {busy[0]:.1f} on {busy[1]} cores): the rate measured now is "
-                 f"what a run would get beside that load, not on an idle machine")
+                 f"what a run would get beside that load, not on an idle machine; beside a running stage it can "
+                 f"be ten times lower than the stage's own rate (check --no-measure, or measure when it is idle)")
         try:
             m = measure_rate(deck, pr)
         except Exception as exc:  # noqa: BLE001 - a prediction is not worth a failed check
             warn(f"the timed run of the deck's scene failed ({type(exc).__name__}: {exc}); "
                  f"using the nominal rate")
         else:
+            busy_note = f"; the machine was busy, load {busy[0]:.1f} on {busy[1]} cores" if busy else ""
             return dict(rate=m["rate"], source="measured",
                         detail=f"measured now: {m['grains']} grains, {m['steps']} steps, {m['threads']} "
-                               f"thread{'s' * (m['threads'] != 1)} ({m['scene']})",
-                        measured=m, threads=threads)
+                               f"thread{'s' * (m['threads'] != 1)} ({m['scene']}){busy_note}",
+                        measured=m, threads=threads, busy=busy is not None)
     rate = NOMINAL_RATE[pr["tangent"]]
     return dict(rate=rate, source="nominal",
                 detail="nominal, not measured (2 threads, 25k settled bed, 2-core development machine)",
@@ -272,7 +274,8 @@ def plan_json(deck, measure: bool | None = None, warn=None) -> tuple[dict, dict,
     pr.update(bytes_per_grain=bpg, fixed_bytes=fixed)
     out = dict(stage=pr["stage"], grains=pr["grains"], dt=pr["dt"], adaptive=_adaptive(deck), steps=pr["steps"],
                particle_steps=ps, predicted_s=ps / rt["rate"], rate=rt["rate"], rate_source=rt["source"],
-               rate_detail=rt["detail"], threads=rt["threads"], friction=pr["tangent"],
+               rate_detail=rt["detail"], busy=bool(rt.get("busy", False)), threads=rt["threads"],
+               friction=pr["tangent"],
                memory_mb=(bpg * pr["grains"] + fixed) / 1e6)
     if pr["stage"] == "deposit":
         out.update(steps_fall=pr["steps_fall"], steps_ramp=pr["steps_ramp"])

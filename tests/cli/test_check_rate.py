@@ -261,3 +261,38 @@ def test_a_run_of_under_half_the_grains_does_not_stand_for_the_deck(deck, tmp_pa
     rates.write_text(json.dumps({"version": 1, "runs": [entry(rate=4e9, grains=100)]}))
     js, _ = check_json(deck, rates, "--no-measure")
     assert js["rate_source"] == "recorded" and js["rate"] == 4e9
+
+
+def _fake_measure(deck, pr):
+    return dict(rate=2.0e6, grains=200, steps=300, seconds=1.0, threads=1, setup_s=0.1, scene="a scene")
+
+
+@pytest.mark.parametrize("load,busy", [(0.2, False), (1.9, True)])
+def test_a_busy_machine_is_said_in_the_line_and_the_json(deck, tmp_path, monkeypatch, load, busy):
+    import cratersim.checkdeck as C
+    from cratersim.deck import load_deck_any
+    monkeypatch.setenv("CRATERSIM_RATES", str(tmp_path / "absent.json"))
+    monkeypatch.setattr(C, "measure_rate", _fake_measure)
+    monkeypatch.setattr(os, "getloadavg", lambda: (load, load, load))
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    d, _ = load_deck_any(deck, [])
+    warnings = []
+    js, _, _ = C.plan_json(d, None, warnings.append)
+    assert js["rate_source"] == "measured" and js["rate"] == 2.0e6 and js["busy"] is busy
+    assert js["rate_detail"].endswith("; the machine was busy, load 1.9 on 2 cores") is busy
+    assert any("this machine is busy (load average 1.9 on 2 cores)" in w for w in warnings) is busy
+
+
+def test_a_failed_timed_run_falls_back_to_nominal_with_a_warning(deck, tmp_path, monkeypatch):
+    import cratersim.checkdeck as C
+    from cratersim.deck import load_deck_any
+
+    def boom(deck, pr):
+        raise MemoryError("no room for the piece")
+    monkeypatch.setenv("CRATERSIM_RATES", str(tmp_path / "absent.json"))
+    monkeypatch.setattr(C, "measure_rate", boom)
+    d, _ = load_deck_any(deck, [])
+    warnings = []
+    js, _, _ = C.plan_json(d, True, warnings.append)
+    assert js["rate_source"] == "nominal" and js["rate"] == C.NOMINAL_RATE[True]
+    assert any("timed run of the deck's scene failed (MemoryError: no room for the piece)" in w for w in warnings)
