@@ -92,10 +92,7 @@ def refuse_impact(deck, ip):
                 f"projectile radii of bed around it), a smaller projectile.angle, or a bed in a wider box.")
     g = deck.particles.material
     refuse_stiff_dashpots(deck, [g] + ([pr.material] if pr.material != g else []))
-    # (the adaptive step may grow to safety x the Rayleigh time: the largest dt of the run)
-    lm = ip["limits"]
-    dt_top = lm.safety * lm.rayleigh if follows_flow(deck) else lm.dt
-    refuse_static_load(deck, [(ip["tables"], ip["n"], rg, max(lm.dt, dt_top), "the impact")])
+    refuse_static_load(deck, [(ip["tables"], ip["n"], rg, ip["limits"].dt, "the impact")])
     if deck.time.dt != "auto":
         _, _, rad = _bed_info(deck.impact.bed)
         rmin = float(rad.min())
@@ -111,6 +108,21 @@ def refuse_impact(deck, ip):
                 f"the whole bed) without touching them, unseen by the overlap guard. Set time.dt <= "
                 f"{_floor2(lim * rmin / pr.velocity):.2g} s (the automatic step would be {auto:.3g} s), "
                 f"or time.dt = \"auto\".")
+
+
+def _adaptive_limits(deck, ip, rmin):
+    """The adaptive step's limits (solver.adaptive_limits), its largest dt also held where the
+    bed's weight keeps the dashpots of its loaded contacts stable ((eta_n / m*) dt at most
+    deck.STATIC_DASHPOT_LIMIT, as refuse_static_load asks of the fixed step, which the step
+    for U meets): the quiet late flow is where the bed is pressed."""
+    from ..deck import STATIC_DASHPOT_LIMIT, static_dashpot_numbers
+    pr = deck.projectile
+    lims = adaptive_limits(deck, ip["tables"], 0, rmin, body=(pr.radius, ip["m_p"], ip["pm"]))
+    nums = [x[0] for x in static_dashpot_numbers(deck, ip["tables"], ip["n"], ip["grain_radius"], lims[0],
+                                                 deck.gravity.g)]
+    if nums and max(nums) > STATIC_DASHPOT_LIMIT:
+        lims = (max(ip["limits"].dt, lims[0] * STATIC_DASHPOT_LIMIT / max(nums)), *lims[1:])
+    return lims
 
 
 def _refuse_start(deck, sim):
@@ -184,8 +196,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     s.xref[:] = bs.xref
     sim.set_dt(ip["limits"].dt)
     if follows_flow(deck):  # from the step for U (the projectile's first contact), then the flow's
-        sim.set_adaptive(adaptive_limits(deck, ip["tables"], 0, float(bs.rad.min()),
-                                         body=(pr.radius, ip["m_p"], ip["pm"])))
+        sim.set_adaptive(_adaptive_limits(deck, ip, float(bs.rad.min())))
     _refuse_start(deck, sim)
     n = s.n
     names = material_names(deck)
