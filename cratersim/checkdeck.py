@@ -133,7 +133,7 @@ def choose_rate(deck, pr: dict, measure: bool | None, warn) -> dict:
         if busy is not None:
             warn(f"this machine is busy (load average {busy[0]:.1f} on {busy[1]} cores): the rate measured now is "
                  f"what a run would get beside that load, not on an idle machine; beside a running stage it can "
-                 f"be ten times lower than the stage's own rate (check --no-measure, or measure when it is idle)")
+                 f"be tens of times lower than the stage's own rate (check --no-measure, or measure when it is idle)")
         try:
             m = measure_rate(deck, pr)
         except Exception as exc:  # noqa: BLE001 - a prediction is not worth a failed check
