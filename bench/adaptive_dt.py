@@ -35,6 +35,13 @@ comparable between runs: its load changed 6x between them; the steps are the mea
   take 56,730.  The paper's 40 ms: these 30,136 steps, then 1.5e-7 s held (the flow slows
   further: an upper estimate): 2.7e5 steps, against 5.67e5 at the fixed step (4.5e5 at
   8.84e-8 s) and 2.24e5 all at the Rayleigh step.
+* the same from another session's inputs/scaled_impact.toml run (78,381 grains, 12 x 12 cm,
+  600 m/s at 4 g: the paper at equal pi_2, its time halved, closing speeds doubled), read from
+  its /projectile rows at 8 ms (04:30): 63,734 steps (fixed: 1.30e5), dt 1.3-1.7e-7 s until
+  2.4 ms, then down to 1.04e-7 s when the ejecta reach the side walls (6 cm away; the
+  grain-wall contact is the shortest at a given speed), back to 1.30e-7 s by 7.8 ms.  Mapped
+  to the paper (t x 2, dt x 2^0.2 where Hertz-bound, at most its Rayleigh step): 1.11e5 steps
+  for its first 16 ms, 2.77e5 with the last dt held to 40 ms (2.46e5 at the Rayleigh step).
 """
 from __future__ import annotations
 
