@@ -21,7 +21,7 @@ writer holds positions and velocities of all snapshots in memory: about 1.7 GB o
 Do not run it while a long measured run shares the machine (its time would be wrong).
 
 Measured (this 2-core VM, 46 snapshots, another session's pytest on one core):
-  before the surface and Z-model speed-ups (4f1ff1a .. bbf4a72): 14.48 s
+  at 986250a (binned stack check v1, disc-image sections), before 0c66c4f and bbf4a72: 14.48 s
     (in-process: crater series 5.60 s, Z-model fit 2.39 s, figures 3.57 s);
   after: 10.88 s (crater series 3.90 s, Z-model fit 1.02 s, figures 3.30 s, cross-section
     data 0.16 s); per-run summary 0.81 MB.
