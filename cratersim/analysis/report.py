@@ -236,6 +236,25 @@ def run_info(f, path, n_grains) -> dict:
     return info
 
 
+def estimate_contact(f, imp):
+    """Time when the projectile's lowest point first reaches the surface level, interpolated in
+    /projectile (None without a trajectory that reaches it)."""
+    if "projectile" not in f or "time" not in f["projectile"] or "pos" not in f["projectile"]:
+        return None
+    t = np.asarray(f["projectile/time"], dtype=float)
+    p = np.asarray(f["projectile/pos"], dtype=float)
+    if t.size == 0 or p.ndim != 2:
+        return None
+    h = p[:, 2] - imp["radius"] - imp["surface_height"]              # height of its lowest point
+    below = np.flatnonzero(h <= 0)
+    if below.size == 0:
+        return None
+    i = int(below[0])
+    if i == 0 or h[i - 1] == h[i]:
+        return float(t[i])
+    return float(t[i - 1] + (t[i] - t[i - 1]) * h[i - 1] / (h[i - 1] - h[i]))
+
+
 def run_status(run) -> dict:
     """Complete or partial (module docstring: Partial runs)."""
     imp = run["impact"]
@@ -288,9 +307,19 @@ def analyse_run(path, *, zmodel=True, crater_options=None, ejecta_options=None, 
         info = run_info(f, path, n_grains)
         porosity = attr_float(f["bed"], "porosity", path) if "bed" in f and "porosity" in f["bed"].attrs else None
         n_snap = int(need(f, "snapshots/time", path).shape[0])
+        notes = []
         cs = _crater.crater_timeseries(f, **(crater_options or {}))
         R = cs["transient"]["radius"]
         Rf = float(R) if R is not None and np.isfinite(R) and R > 0 else None
+        if not np.isfinite(imp["t_contact"]):
+            # a partial run: /impact t_contact is written at the end; estimate it from /projectile
+            tce = estimate_contact(f, imp)
+            if tce is not None:
+                imp["t_contact"] = tce
+                imp["t_contact_estimated"] = True
+                cs["time_since_contact"] = (np.asarray(cs["time"]) - tce).tolist()
+                notes.append(f"/impact t_contact not recorded (an unfinished run): contact estimated at "
+                             f"{tce:.6g} s from /projectile (first z - a <= the surface level)")
         tc = imp["t_contact"]
         for key in ("max_depth", "transient"):
             t = cs[key]["time"]
@@ -298,7 +327,6 @@ def analyse_run(path, *, zmodel=True, crater_options=None, ejecta_options=None, 
         pi2 = float(_scaling.pi_2(imp["g"], imp["radius"], imp["velocity"]))
         piR = float(_scaling.pi_R(Rf, imp["bulk_density"], imp["mass"])) if Rf else None
         dist = zfit = zpts = None
-        notes = []
         if "ejecta" in f and "launch_time" in f["ejecta"]:
             ej = _ejecta.read_ejecta(f)
             speeds = np.linalg.norm(ej["launch_vel"], axis=1)

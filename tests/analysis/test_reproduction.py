@@ -294,3 +294,17 @@ def test_zmodel_points_are_subsampled_above_the_limit():
     assert z["n_total"] == n and z["n_shown"] == len(z["s"]) == 100 and z["subsampled"]
     z = figdata.zmodel_points(ej, imp, 0.0, 0.4, max_points=1000)
     assert z["n_shown"] == n and not z["subsampled"]
+
+
+def test_unfinished_run_gets_its_contact_time_from_the_trajectory(tmp_path):
+    import h5py
+
+    p = tmp_path / "part_u300.h5"
+    synthetic.write_synthetic_impact(p, t_contact=0.002, complete=False, n_side=20, nz=10, crater_radius=10.0)
+    with h5py.File(p, "a") as f:
+        f["impact"].attrs["t_contact"] = np.nan          # written only when a run reaches its end
+    r = report.analyse_run(p)
+    assert r["impact"]["t_contact"] == pytest.approx(0.002) and r["impact"]["t_contact_estimated"]
+    assert r["crater"]["transient"]["time_since_contact"] == pytest.approx(0.04)
+    assert report.run_quantities(r)["t_transient"] == pytest.approx(0.04)
+    assert r["status"]["partial"]
