@@ -20,14 +20,14 @@ def run(*args, cwd=None, env=None):
     return subprocess.run(EXE + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, env=e, timeout=600)
 
 
-def test_help_is_instant_and_imports_no_kernels():
-    t = time.perf_counter()
+def test_help_imports_no_kernels():
+    """--help needs no kernel: numba, h5py and numpy stay unimported (what makes it instant;
+    timed in bench/startup.py, not here: a timed test fails on a loaded host)."""
     r = run("--help")
     assert r.returncode == 0 and "deposit" in r.stdout and "impact" in r.stdout
     for cmd in ("check", "deposit", "impact", "restart", "analyse", "demo"):
         r = run(cmd, "--help")
         assert r.returncode == 0, r.stderr
-    assert time.perf_counter() - t < 20  # seven interpreter starts, no compile
     code = ("import sys; sys.argv=['cratersim','--help']\n"
             "import cratersim.cli as c\n"
             "try:\n    c.app()\nexcept SystemExit:\n    pass\n"

@@ -129,6 +129,7 @@ end = 0.012
 interval = 0.003
 checkpoint_wall = 0
 [deposit]
+method = "fall"
 ramp_stages = 1
 """
 

@@ -345,8 +345,10 @@ def test_placement_never_overlaps(spread, gap):
 
 @pytest.fixture
 def bed_deck(tmp_path):
+    """The tiny bed deposited by the free fall: these extremes stress the fall and its ramp
+    (the stacked bed's own extremes: SEQUENTIAL_RUNS)."""
     p = tmp_path / "bed.toml"
-    p.write_text(TINY_BED)
+    p.write_text(TINY_BED.replace("[deposit]\n", '[deposit]\nmethod = "fall"\n'))
     return p
 
 
@@ -383,7 +385,9 @@ def _recommended(msg, key):
 DEPOSIT_RUNS = {
     # name: (overrides, --until or None for the whole deposit)
     "E 1e6 Pa (fall and bed)": (["materials.quartz.youngs_modulus=1e6", "deposit.youngs_modulus=1e6"], None),
-    "E 1e12 Pa (ramped from 1e8)": (["materials.quartz.youngs_modulus=1e12"], None),
+    # (no relaxation after the ramp: at 1e12 Pa its steps would cost minutes, and the ramp's
+    # stability is what this case is for)
+    "E 1e12 Pa (ramped from 1e8)": (["materials.quartz.youngs_modulus=1e12", "deposit.final_settle_time=0"], None),
     "restitution 1 (grains)": (["contact.restitution=1"], 0.03),
     "restitution 1 (walls)": (["walls.restitution=1"], 0.03),
     "friction 0": (["contact.friction=0", "walls.friction=0"], 0.03),
@@ -412,6 +416,35 @@ def test_deposit_runs_stably(name, bed_deck, tmp_path, overlaps):
     assert peak < BUDGET_PEAK
 
 
+SEQUENTIAL_RUNS = {
+    # name: (overrides, settles within the tiny deck's time.end)
+    "E 1e12 Pa": (["materials.quartz.youngs_modulus=1e12"], True),
+    "g 1.62": (["gravity.g=1.62"], True),
+    # a stack at 0.58 solid is below frictionless jamming (about 0.64): it compacts and flows
+    "friction 0": (["contact.friction=0", "walls.friction=0"], False),
+    # small grains left loose in the pores of large ones rattle past 0.08 s
+    "radius spread 0.5": (["particles.radius_spread=0.5"], False),
+}
+
+
+@pytest.mark.parametrize("name", list(SEQUENTIAL_RUNS))
+def test_stacked_deposit_runs_stably_and_settles(name, tmp_path, overlaps):
+    p = tmp_path / "bed.toml"
+    p.write_text(TINY_BED)
+    out = tmp_path / "b.h5"
+    over, settles = SEQUENTIAL_RUNS[name]
+    rc, msg = cli("deposit", p, "-o", out, "-q", *sets("deposit.method=sequential", *over))
+    assert rc == 0, msg
+    assert_finite_file(out)
+    with h5py.File(out) as f:
+        settled, por = bool(f["bed"].attrs["settled"]), float(f["bed"].attrs["porosity"])
+    report(f"stacked deposit {name}", steps=overlaps.steps, max_overlap=overlaps.max_overlap, porosity=por,
+           settled=settled)
+    assert overlaps.max_overlap < 0.5
+    if settles:
+        assert settled
+
+
 def test_deposit_at_1000_g_runs_at_the_safety_its_refusal_names(bed_deck, tmp_path, overlaps):
     rc, msg = cli("deposit", bed_deck, "-o", tmp_path / "x.h5", "-q", *sets("gravity.g=9800"))
     assert rc == 2
@@ -428,7 +461,8 @@ def test_deposit_at_1000_g_runs_at_the_safety_its_refusal_names(bed_deck, tmp_pa
 
 
 BIG = ["particles.radius=0.1", "box.size=[1.2,1.2,3.0]", "time.end=3", "deposit.check_interval=0.05",
-       "deposit.ramp_stage_time=0.04", "deposit.settle_speed=0.2"]  # the deck's times scaled by sqrt(r)
+       "deposit.ramp_stage_time=0.04", "deposit.settle_speed=0.2",
+       "deposit.final_settle_time=0.5"]  # the deck's times scaled by sqrt(r)
 
 
 def test_deposit_of_10_cm_grains_runs_at_the_safety_its_refusal_names(bed_deck, tmp_path, overlaps):
