@@ -9,6 +9,8 @@ Knobs and measures:
     safety 0.2 / 64 (no closed form: where slip stops is the contact law's);
   - a small impact: crater radius, maximum depth, its time and the ejecta count against a
     reference run at safety / 8 of the finest setting.
+* time.adaptive: the small impact with the step following the flow and with the fixed step,
+  crater radius and depth against the fine reference, the energy budget's error, steps.
 * neighbour.skin: no error (the list is exact at any skin), only cost: wall time of the impact.
 * deposit.youngs_modulus (softened fall): porosity and surface height of a small bed against
   the bed deposited at the real modulus.
@@ -341,6 +343,17 @@ def run(outdir: Path, quick: bool = True, console=None) -> dict:
     report["knobs"]["time.safety (small impact)"] = dict(default=default_safety, reference=refrun, rows=imp_rows,
                                                           errors=["radius_error", "depth_error", "t_max_error",
                                                                   "ejecta_error"])
+    # 3b. the adaptive step against the fixed one at the default safety (setting 1: adaptive)
+    ad_rows = []
+    for on in (True, False):
+        r = _impact(bed, work, f"adaptive_{on}", [f"time.adaptive={str(on).lower()}"])
+        r.update(setting=1.0 if on else 0.0, radius_error=_rel(r["radius"], refrun["radius"]),
+                 depth_error=_rel(r["depth"], refrun["depth"]), energy_error=abs(r["energy_error"]))
+        ad_rows.append(r)
+        say(f"verify: time.adaptive = {on}: {r['steps']} steps, {r['wall']:.1f} s, radius error "
+            f"{r['radius_error']:.3g}, energy error {r['energy_error']:.3g}")
+    report["knobs"]["time.adaptive (small impact; 1 on, 0 off)"] = dict(
+        default=1.0, rows=ad_rows, errors=["radius_error", "depth_error", "energy_error"])
     # 4. skin: cost only
     skin_rows = []
     for sk in (0.1, 0.3, 0.6, 1.0):
