@@ -59,27 +59,14 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(HERE))
 
+from cratersim.verify.workprecision import _Quiet  # noqa: E402
 
-class Quiet:
-    quiet = True
 
-    def print(self, *a, **k):
-        pass
+class Quiet(_Quiet):
+    """verify's silent console, but warnings are shown."""
 
     def warn(self, *a):
         print("warning:", *a)
-
-    def table(self, *a, **k):
-        pass
-
-    def task(self, *a):
-        return None
-
-    def update(self, *a):
-        pass
-
-    def finish(self, *a):
-        pass
 
 
 def closing_speeds(sim) -> tuple[float, float, float]:
