@@ -39,8 +39,9 @@ def bytes_per_grain(tangent: bool, nb: int = 0) -> float:
 
 
 def _adaptive(deck) -> bool:
-    # time.adaptive may not exist in every tree yet: without the key the step is fixed
-    return deck.time.dt == "auto" and bool(getattr(deck.time, "adaptive", False))
+    """The step follows the flow: time.adaptive with an automatic dt, in an impact (the deposit
+    keeps its fixed steps)."""
+    return deck.impact is not None and deck.time.dt == "auto" and bool(deck.time.adaptive)
 
 
 def plan_run(deck) -> dict:
@@ -56,7 +57,9 @@ def plan_run(deck) -> dict:
         n = pl["n"]
         lf, lr = pl["limits_fall"], pl["limits_real"]
         rows += [("stage", "deposit"), ("grains", f"{n}"),
-                 ("largest expected closing speed", f"{lf.v_max:.3g} m/s (free fall from {pl['fall_top']:.3g} m)"),
+                 ("largest expected closing speed",
+                  f"{lf.v_max:.3g} m/s (free fall from {pl['fall_top']:.3g} m)" if deck.deposit.method == "fall"
+                  else f"{lf.v_max:.3g} m/s (a stacked bed settling: bounded by a fall of one radius)"),
                  ("Rayleigh time (fall modulus)", f"{lf.rayleigh:.4g} s"),
                  ("Hertz contact time at that speed", f"{lf.hertz:.4g} s"),
                  ("dt for the fall", f"{lf.dt:.4g} s, set by {lf.limit} x safety {lf.safety:g}"),
