@@ -176,6 +176,19 @@ def _entry(a, b, c, psi0, lo, tol, immediate):
 
 
 @njit(cache=True)
+def _circle(pos, j, ax, ay, az, D, off, c0):
+    """The circle of centres at distance D from grain j's centre in the plane a distance off from
+    it along the unit axis a: its centre into c0, its radius returned (-1: no such circle)."""
+    r2 = D * D - off * off
+    if r2 <= 0.0:
+        return -1.0
+    c0[0] = pos[j, 0] + off * ax
+    c0[1] = pos[j, 1] + off * ay
+    c0[2] = pos[j, 2] + off * az
+    return math.sqrt(r2)
+
+
+@njit(cache=True)
 def _weights2(n1x, n1y, n1z, n2x, n2y, n2z):
     """Up-vector's components on two normals (least squares on their span)."""
     g11 = n1x * n1x + n1y * n1y + n1z * n1z
@@ -301,18 +314,12 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 if s0 < 0 or s1 < 0:
                     sp = s1 if s0 < 0 else s0
                     pl = s0 if s0 < 0 else s1
-                    wx, wy, wz, hh = _plane(pl, ri, Lx, Ly)
-                    D = ri + rad[sp]
-                    off = hh - (pos[sp, 0] * wx + pos[sp, 1] * wy + pos[sp, 2] * wz)
-                    r2 = D * D - off * off
-                    if r2 <= 0.0:
+                    ax, ay, az, hh = _plane(pl, ri, Lx, Ly)
+                    off = hh - (pos[sp, 0] * ax + pos[sp, 1] * ay + pos[sp, 2] * az)
+                    rho = _circle(pos, sp, ax, ay, az, ri + rad[sp], off, c0)
+                    if rho < 0.0:
                         falling = True
                         continue
-                    rho = math.sqrt(r2)
-                    c0[0] = pos[sp, 0] + off * wx
-                    c0[1] = pos[sp, 1] + off * wy
-                    c0[2] = pos[sp, 2] + off * wz
-                    ax, ay, az = wx, wy, wz
                     # a side wall pushes horizontally: the grain stays on the sphere while its
                     # normal points up (beta = e_z . e_r >= 0), then slides down the wall
                     bmin = 0.0
@@ -328,14 +335,10 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                     ay /= L
                     az /= L
                     t = (Dj * Dj - Dk * Dk + L * L) / (2.0 * L)
-                    r2 = Dj * Dj - t * t
-                    if r2 <= 0.0:
+                    rho = _circle(pos, s0, ax, ay, az, Dj, t, c0)
+                    if rho < 0.0:
                         falling = True
                         continue
-                    rho = math.sqrt(r2)
-                    c0[0] = pos[s0, 0] + t * ax
-                    c0[1] = pos[s0, 1] + t * ay
-                    c0[2] = pos[s0, 2] + t * az
                     # e_z = A (p - c_j) + B (p - c_k) + (along the path): A, B >= 0 while
                     # beta = e_z . e_r is at least beta_A = -a_z rho / (L - t) and beta_B = a_z rho / t
                     bA = -az * rho / (L - t) if L - t > 1e-12 * L else -np.inf

@@ -248,20 +248,20 @@ def _impact(bed: Path, work: Path, tag: str, sets=()):
                 ejecta=res["ejected"], energy_error=res["energy_error"], rate=n * steps / wall, steps=steps)
 
 
-def deposit_methods(work: Path, seeds=(3, 4, 5), sets=(), bed_text=None, impact_sets=(), say=None) -> dict:
+def deposit_methods(work: Path, seeds=(3, 4, 5), say=None) -> dict:
     """The two deposit methods on the small bed, three seeds each: bed measures, wall time and the
     crater radius of the small impact into each; per method the mean and the seed scatter (std)."""
     from ..stages.deposit import run_deposit
     rows = []
     for method in ("sequential", "fall"):
         for seed in seeds:
-            deck, text = _deck_from_text(bed_text or SMALL_BED, work / "bed_m.toml",
-                                         [f"deposit.method={method}", f"particles.seed={seed}", *sets])
+            deck, text = _deck_from_text(SMALL_BED, work / "bed_m.toml",
+                                         [f"deposit.method={method}", f"particles.seed={seed}"])
             out = work / f"bed_{method}_{seed}.h5"
             t = time.perf_counter()
             r = run_deposit(deck, text, out, _Quiet(), force=True)
             wd = time.perf_counter() - t
-            imp = _impact(out, work, f"imp_{method}_{seed}", impact_sets)
+            imp = _impact(out, work, f"imp_{method}_{seed}")
             rows.append(dict(method=method, seed=seed, bed_wall=wd, porosity=r["porosity"],
                              bulk_porosity=r["bulk_porosity"], contacts=r["contacts_per_grain"],
                              surface=r["surface_height"], roughness=r["roughness"], settled=bool(r["settled"]),
