@@ -78,3 +78,31 @@ def test_analyse_command(impact_run):
     r = run("analyse", "run.h5", "-d", "ana", cwd=impact_run)
     assert r.returncode == 0, r.stdout + r.stderr
     assert (impact_run / "ana" / "summary.json").exists()
+
+
+def test_unfinished_run_analyses_ejecta_from_its_checkpoint(impact_run):
+    """A run stopped with --until has no /ejecta: the analysis reads the records from its
+    checkpoint, and they are the uninterrupted run's records up to that time, bit for bit."""
+    from cratersim.analysis.report import analyse_run
+    from cratersim.analysis.ejecta import read_ejecta
+    r = run("impact", "impact.toml", "-o", "part.h5", "-q", "--until", "0.006", cwd=impact_run)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert (impact_run / "part.h5.ckpt").exists()
+    with h5py.File(impact_run / "part.h5") as f:
+        assert "ejecta" not in f
+        part = read_ejecta(f, checkpoint=True)
+    with h5py.File(impact_run / "run.h5") as f:
+        full = read_ejecta(f)
+        tc = float(f["impact"].attrs["t_contact"])
+    assert 0.0059 < part["as_of"] <= 0.0061
+    assert part["t_contact"] == tc
+    assert part["id"].size > 0
+    early = full["id"][full["launch_time"] <= part["as_of"] - 1e-9]
+    assert set(early) <= set(part["id"]) <= set(full["id"])
+    sel = np.isin(full["id"], part["id"])
+    assert np.array_equal(full["launch_time"][sel], part["launch_time"])
+    assert np.array_equal(full["launch_vel"][sel], part["launch_vel"])
+    s = analyse_run(str(impact_run / "part.h5"))
+    assert s["status"]["partial"]
+    assert s["ejecta"] is not None and s["impact"]["t_contact"] == tc
+    assert any("checkpoint" in n for n in s["notes"])

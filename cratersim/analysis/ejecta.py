@@ -29,9 +29,11 @@ median and sample standard deviation (ddof = 1) over the ejecta, each grain coun
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
-from .fileio import impact_params, need, open_checked
+from .fileio import attr_str, impact_params, need, open_checked
 
 
 def grain_volume(radius):
@@ -154,10 +156,66 @@ def angle_stats(angles) -> dict:
             "std": float(a.std(ddof=1)) if a.size > 1 else 0.0, "n": int(a.size)}
 
 
-def read_ejecta(f) -> dict:
-    """The ejected grains of an open impact file: ids, launch time/pos/vel, initial pos, radius."""
+def checkpoint_records(f):
+    """The ejecta records of an unfinished run, from its checkpoint ``RUN.h5.ckpt`` (the impact
+    stage writes /ejecta at the end only; the checkpoint carries the records so far).
+
+    Returns ``(group, progress, time)`` with the group open in the checkpoint (close it with
+    ``group.file.close()``), or None when there is no checkpoint of this run (same deck) beside
+    the file.
+    """
+    import json
+
+    import h5py
+
+    ck = Path(f.filename + ".ckpt")
+    if not ck.is_file() or not h5py.is_hdf5(ck):
+        return None
+    c = h5py.File(ck, "r")
+    try:
+        same = attr_str(c.attrs.get("deck", "")) == attr_str(f.attrs.get("deck", ""))
+        if not same or "extra" not in c or "launch_time" not in c["extra"]:
+            c.close()
+            return None
+        prog = json.loads(attr_str(c.attrs["progress"]))
+        a = c["state"].attrs
+        t = float(a["t0"] + (int(a["step"]) - int(a["step0"])) * float(a["dt"]))
+        return c["extra"], prog, t
+    except (KeyError, ValueError, OSError):
+        c.close()
+        return None
+
+
+def read_ejecta(f, checkpoint=False) -> dict | None:
+    """The ejected grains of an open impact file: ids, launch time/pos/vel, initial pos, radius.
+
+    With ``checkpoint``, a run without /ejecta (unfinished) is read from its checkpoint's
+    records (:func:`checkpoint_records`; ``"as_of"`` gives the checkpoint's time), or None.
+    """
     path = f.filename
-    ej = need(f, "ejecta", path)
+    if "ejecta" in f and "launch_time" in f["ejecta"]:
+        ej, as_of = f["ejecta"], None
+    elif checkpoint:
+        rec = checkpoint_records(f)
+        if rec is None:
+            return None
+        ej, prog, as_of = rec
+        try:
+            out = _records(f, ej, path, prog.get("surface_level"))
+        finally:
+            ej.file.close()
+        out["as_of"] = as_of
+        out["t_contact"] = prog.get("t_contact")
+        return out
+    else:
+        ej = need(f, "ejecta", path)
+    sl = float(np.asarray(ej.attrs["surface_level"]).reshape(-1)[0]) if "surface_level" in ej.attrs else None
+    out = _records(f, ej, path, sl)
+    out["as_of"] = as_of
+    return out
+
+
+def _records(f, ej, path, sl) -> dict:
     lt = np.asarray(need(ej, "launch_time", path), dtype=float)
     m = np.isfinite(lt)
     idx = np.flatnonzero(m)
@@ -165,7 +223,7 @@ def read_ejecta(f) -> dict:
     lv = np.asarray(need(ej, "launch_vel", path), dtype=float)[idx]
     lp = np.asarray(need(ej, "launch_pos", path), dtype=float)[idx]
     ip = np.asarray(need(ej, "initial_pos", path), dtype=float)[idx]
-    sl = float(np.asarray(ej.attrs["surface_level"]).reshape(-1)[0]) if "surface_level" in ej.attrs else None
+    sl = None if sl is None else float(sl)
     return {"id": idx, "launch_time": lt[idx], "launch_vel": lv, "launch_pos": lp,
             "initial_pos": ip, "radius": rad[idx], "surface_level": sl, "n_grains": int(lt.size)}
 

@@ -311,8 +311,15 @@ def analyse_run(path, *, zmodel=True, crater_options=None, ejecta_options=None, 
         cs = _crater.crater_timeseries(f, **(crater_options or {}))
         R = cs["transient"]["radius"]
         Rf = float(R) if R is not None and np.isfinite(R) and R > 0 else None
+        ej = _ejecta.read_ejecta(f, checkpoint=True)
+        if not np.isfinite(imp["t_contact"]) and ej is not None and ej.get("t_contact") is not None:
+            # a partial run: /impact t_contact is written at the end; its checkpoint has it
+            imp["t_contact"] = float(ej["t_contact"])
+            cs["time_since_contact"] = (np.asarray(cs["time"]) - imp["t_contact"]).tolist()
+            notes.append(f"/impact t_contact not recorded (an unfinished run): contact at "
+                         f"{imp['t_contact']:.6g} s from its checkpoint")
         if not np.isfinite(imp["t_contact"]):
-            # a partial run: /impact t_contact is written at the end; estimate it from /projectile
+            # a partial run without a checkpoint: estimate the contact from /projectile
             tce = estimate_contact(f, imp)
             if tce is not None:
                 imp["t_contact"] = tce
@@ -327,8 +334,10 @@ def analyse_run(path, *, zmodel=True, crater_options=None, ejecta_options=None, 
         pi2 = float(_scaling.pi_2(imp["g"], imp["radius"], imp["velocity"]))
         piR = float(_scaling.pi_R(Rf, imp["bulk_density"], imp["mass"])) if Rf else None
         dist = zfit = zpts = None
-        if "ejecta" in f and "launch_time" in f["ejecta"]:
-            ej = _ejecta.read_ejecta(f)
+        if ej is not None:
+            if ej["as_of"] is not None:
+                notes.append(f"no /ejecta (an unfinished run): ejecta as of its checkpoint at "
+                             f"t = {ej['as_of']:.6g} s ({Path(str(path)).name}.ckpt)")
             speeds = np.linalg.norm(ej["launch_vel"], axis=1)
             vol = _ejecta.grain_volume(ej["radius"])
             dist = _ejecta.fit_ejecta_distribution(speeds, vol, Rf, imp["g"] if Rf else None,
