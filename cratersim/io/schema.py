@@ -22,6 +22,9 @@ Impact output only:
     /ejecta       launch_time (N,) nan = never ejected, launch_pos (N,3), launch_vel (N,3),
                   initial_pos (N,3)  [attr surface_level: the crossing height used]
     /escaped      id (M,), time (M,), pos (M,3), vel (M,3)  grains that left the domain
+    /xdmf         <k>/pos, <k>/vel (N,3): HDF5 virtual datasets, snapshot k of /snapshots/pos and
+                  vel (no copy; one k per distinct snapshot time), written with the ParaView
+                  sidecar OUTPUT.xdmf (cratersim.io.xdmf) when the impact completes
 Checkpoints (`<output>.ckpt`): /state (arrays in their current order, list and history
 included: restart is bitwise exact), /progress attrs (stage bookkeeping), plus the output's
 root attributes.  All lengths m, times s, speeds m/s, masses kg, densities kg/m^3, energies J.
