@@ -192,7 +192,7 @@ def _deposit_piece(deck, pr):
     pos = place(piece, m, radii)
     if isinstance(pos, tuple):  # (positions, what the placement reports)
         pos = pos[0]
-    top = max(piece.box.size[2], float(pos[:, 2].max()) + 2 * deck.particles.radius)
+    top = max(piece.box.size[2], float(pos[:, 2].max()) + 2 * deck.particles.nominal_radius)
     sim = scene.make_simulation(piece, pos, radii, tables=pl["tables_fall"], grid_top=top)
     sim.set_dt(pr["dt"])
     method = getattr(deck.deposit, "method", "fall")

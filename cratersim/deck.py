@@ -40,9 +40,50 @@ class Box(_M):
         return v
 
 
+class Sieve(_M):
+    diameters: list[float] = Field(description="diameter bin edges, ascending (m): K + 1 values for K bins")
+    mass_fractions: list[float] = Field(description="mass fraction of each bin (-): K values >= 0 summing to 1")
+
+    @model_validator(mode="after")
+    def _table(self):
+        d, f = self.diameters, self.mass_fractions
+        if len(d) < 2:
+            raise ValueError("particles.sieve.diameters: give at least two bin edges (m)")
+        if not all(x > 0 and math.isfinite(x) for x in d) or any(b <= a for a, b in zip(d, d[1:])):
+            raise ValueError(f"particles.sieve.diameters = {d}: the bin edges must be > 0 m and strictly ascending")
+        if len(f) != len(d) - 1:
+            raise ValueError(f"particles.sieve.mass_fractions: {len(f)} values for {len(d) - 1} bins "
+                             f"(one fraction per pair of neighbouring diameters)")
+        if any(not (x >= 0 and math.isfinite(x)) for x in f) or not abs(sum(f) - 1.0) <= 1e-3:
+            raise ValueError(f"particles.sieve.mass_fractions = {f}: each must be >= 0 and they must sum to 1 "
+                             f"(within 0.001; now {sum(f):.6g})")
+        return self
+
+    def bins(self):
+        """(lower edges, upper edges, number fraction) of the bins with grains: within a bin the
+        diameters are uniform by number, so the bin's mean d^3 is (hi^4 - lo^4) / (4 (hi - lo))."""
+        lo, hi = self.diameters[:-1], self.diameters[1:]
+        f = [x / sum(self.mass_fractions) for x in self.mass_fractions]
+        d3 = [(b ** 4 - a ** 4) / (4.0 * (b - a)) for a, b in zip(lo, hi)]
+        w = [x / c for x, c in zip(f, d3)]
+        k = [i for i, x in enumerate(f) if x > 0]
+        tot = sum(w)
+        return [lo[i] for i in k], [hi[i] for i in k], [w[i] / tot for i in k]
+
+
+DISTRIBUTIONS = ("uniform", "lognormal", "sieve")
+
+
 class Particles(_M):
-    radius: float = Field(gt=0, description="grain radius (m)")
+    radius: Optional[float] = Field(None, gt=0, description="grain radius (m): the mean of a uniform spread, the "
+                                                            "median of a lognormal; not given with a sieve")
+    distribution: Literal["uniform", "lognormal", "sieve"] = Field(
+        "uniform", description="grain sizes: uniform spread, lognormal or sieve table, drawn per grain id")
     radius_spread: float = Field(0.0, ge=0, lt=1, description="uniform relative radius spread: r in r(1 +- spread)")
+    sigma: Optional[float] = Field(None, gt=0, le=1, description="lognormal: standard deviation of ln r (-)")
+    truncation: float = Field(3.0, gt=0, le=6, description="lognormal: ln r kept within this many sigma of the "
+                                                            "median (-)")
+    sieve: Optional[Sieve] = Field(None, description="sieve table: diameter bin edges and mass fractions")
     count: Optional[int] = Field(None, gt=0, description="number of grains")
     fill_height: Optional[float] = Field(None, gt=0, description="instead of count: bed height at porosity 0.43 (m)")
     material: str = Field("grain", description="name of a [materials] table")
@@ -52,7 +93,66 @@ class Particles(_M):
     def _one(self):
         if (self.count is None) == (self.fill_height is None):
             raise ValueError("give exactly one of particles.count or particles.fill_height")
+        d = self.distribution
+        if d == "sieve":
+            if self.sieve is None:
+                raise ValueError('particles.distribution = "sieve" needs a [particles.sieve] table '
+                                 '(diameters, mass_fractions)')
+            if self.radius is not None:
+                raise ValueError('particles.radius is not given with particles.distribution = "sieve": the '
+                                 'sizes come from [particles.sieve]')
+        elif self.radius is None:
+            raise ValueError(f'particles.radius is required with particles.distribution = "{d}" '
+                             f'(allowed distributions: {", ".join(DISTRIBUTIONS)})')
+        if d == "lognormal" and self.sigma is None:
+            raise ValueError('particles.distribution = "lognormal" needs particles.sigma (the standard '
+                             'deviation of ln r, > 0)')
+        for key, given, want in (("radius_spread", self.radius_spread != 0, "uniform"),
+                                 ("sigma", self.sigma is not None, "lognormal"),
+                                 ("sieve", self.sieve is not None, "sieve")):
+            if given and d != want:
+                raise ValueError(f'particles.{key} applies to particles.distribution = "{want}" only '
+                                 f'(the deck has "{d}")')
         return self
+
+    @property
+    def r_min(self) -> float:
+        if self.distribution == "uniform":
+            return self.radius * (1 - self.radius_spread)
+        if self.distribution == "lognormal":
+            return self.radius * math.exp(-self.truncation * self.sigma)
+        return 0.5 * min(self.sieve.bins()[0])
+
+    @property
+    def r_max(self) -> float:
+        if self.distribution == "uniform":
+            return self.radius * (1 + self.radius_spread)
+        if self.distribution == "lognormal":
+            return self.radius * math.exp(self.truncation * self.sigma)
+        return 0.5 * max(self.sieve.bins()[1])
+
+    @property
+    def mean_volume(self) -> float:
+        """The mean grain volume (m^3) of the distribution, by number."""
+        if self.distribution == "uniform":
+            return 4.0 / 3.0 * math.pi * self.radius ** 3 * (1 + 3 * self.radius_spread ** 2)
+        if self.distribution == "lognormal":
+            from statistics import NormalDist
+            c, s, P = self.truncation, self.sigma, NormalDist().cdf
+            # E[r^3] of a lognormal truncated at +- c sigma
+            e3 = math.exp(4.5 * s * s) * (P(c - 3 * s) - P(-c - 3 * s)) / (P(c) - P(-c))
+            return 4.0 / 3.0 * math.pi * self.radius ** 3 * e3
+        lo, hi, p = self.sieve.bins()
+        d3 = sum(w * (b ** 4 - a ** 4) / (4.0 * (b - a)) for a, b, w in zip(lo, hi, p))
+        return math.pi / 6.0 * d3
+
+    @property
+    def nominal_radius(self) -> float:
+        """One radius for the whole distribution where the code needs one: particles.radius, or
+        with a sieve the radius of the mean grain volume."""
+        if self.radius is not None:
+            return self.radius
+        return (self.mean_volume / (4.0 / 3.0 * math.pi)) ** (1.0 / 3.0)
 
 
 class PairContact(_M):
@@ -180,15 +280,15 @@ class Deck(_M):
             for m in p.materials:
                 if m not in names:
                     raise ValueError(f"contact.pairs material {m!r} is not a [materials] table")
-        rmax = self.particles.radius * (1 + self.particles.radius_spread)
+        rmax = self.particles.r_max
         L = self.box.size
         if min(L[0], L[1]) < 4 * rmax:
             raise ValueError(f"box.size {L} too small: each horizontal edge must hold at least 2 grains "
                              f"(>= {4 * rmax:g} m)")
         n = self.n_grains
-        vgrain = 4.0 / 3.0 * math.pi * self.particles.radius ** 3 * (1 + 3 * self.particles.radius_spread ** 2)
+        vgrain = self.particles.mean_volume
         if n * vgrain > RCP * L[0] * L[1] * L[2]:
-            raise ValueError(f"box {L} m cannot hold {n} grains of radius {self.particles.radius:g} m: "
+            raise ValueError(f"box {L} m cannot hold {n} grains of radius {self.particles.nominal_radius:g} m: "
                              f"their volume exceeds random close packing ({RCP}) of the box; "
                              f"enlarge box.size or lower particles.count")
         return self
@@ -198,7 +298,7 @@ class Deck(_M):
         p = self.particles
         if p.count is not None:
             return p.count
-        vgrain = 4.0 / 3.0 * math.pi * p.radius ** 3
+        vgrain = 4.0 / 3.0 * math.pi * p.radius ** 3 if p.distribution == "uniform" else p.mean_volume
         return max(1, int(round(0.57 * self.box.size[0] * self.box.size[1] * p.fill_height / vgrain)))
 
     def pair_coefficients(self, m1: str, m2: str) -> tuple[float, float]:
@@ -534,7 +634,7 @@ def refuse_unrunnable_bed(deck: "Deck") -> None:
     from .scene import material_names
     from .stages.deposit import plan
     d, p, g = deck.deposit, deck.particles, deck.gravity.g
-    r = p.radius
+    r = p.nominal_radius
     # 1. the grains must fall before the first settling check, or the placement is the "bed"
     ci = d.check_interval
     if g * ci < d.settle_speed and 0.5 * g * ci * ci < d.settle_ke * r:
@@ -554,7 +654,7 @@ def refuse_unrunnable_bed(deck: "Deck") -> None:
             "would fall for ever and the free-falling placement would be written as the bed. Keep "
             "walls.enabled = true for the deposit.")
     # 2. equal grains placed exactly touching: a simple cubic lattice that never falls
-    if d.method == "fall" and d.fall_gap == 0 and p.radius_spread == 0:
+    if d.method == "fall" and d.fall_gap == 0 and p.distribution == "uniform" and p.radius_spread == 0:
         raise DeckError(
             "deposit.fall_gap = 0 with particles.radius_spread = 0 places equal grains exactly touching, "
             "in a simple cubic lattice with no room to jitter: nothing breaks its symmetry, it stands as "

@@ -29,8 +29,28 @@ def uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
 
 
 def grain_radii(deck, n: int) -> np.ndarray:
+    """The radii of grains 0..n-1 by particles.distribution, each the inverse CDF of its own
+    uniform number (seed, id, stream 0): a grain's size does not depend on the count."""
     p = deck.particles
     ids = np.arange(n)
+    if p.distribution == "lognormal":
+        from statistics import NormalDist
+        nd = NormalDist()
+        c = p.truncation
+        lo, hi = nd.cdf(-c), nd.cdf(c)
+        q = lo + uniform(p.seed, ids, 0) * (hi - lo)
+        z = np.fromiter((nd.inv_cdf(x) for x in q.tolist()), np.float64, count=n)
+        return p.radius * np.exp(p.sigma * np.clip(z, -c, c))
+    if p.distribution == "sieve":
+        # the bin by its number fraction, then the diameter uniform across the bin
+        lo, hi, w = (np.array(x) for x in p.sieve.bins())
+        cum = np.cumsum(w)
+        cum[-1] = 1.0
+        u = uniform(p.seed, ids, 0)
+        k = np.minimum(np.searchsorted(cum, u, side="right"), len(w) - 1)
+        start = cum[k] - w[k]
+        f = np.clip((u - start) / w[k], 0.0, 1.0)
+        return 0.5 * (lo[k] + f * (hi[k] - lo[k]))
     if p.radius_spread == 0:
         return np.full(n, p.radius)
     return p.radius * (1.0 + p.radius_spread * (2.0 * uniform(p.seed, ids, 0) - 1.0))
@@ -89,7 +109,7 @@ def make_simulation(deck, pos, radii, vel=None, omg=None, mat=None, ids=None, ta
     names = material_names(deck)
     tables = tables or build_tables(deck, names)
     n = len(radii)
-    rmax = float(np.max(radii)) if n else deck.particles.radius
+    rmax = float(np.max(radii)) if n else deck.particles.nominal_radius
     skin = deck.neighbour.skin * rmax
     if grid_top is None:
         grid_top = max(deck.box.size[2], float(np.max(pos[:, 2]) + rmax) if n else 0.0)

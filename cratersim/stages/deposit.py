@@ -67,7 +67,7 @@ def plan(deck):
 
 
 def _grid_top(deck, top):
-    return max(deck.box.size[2], top + 2 * deck.particles.radius)
+    return max(deck.box.size[2], top + 2 * deck.particles.nominal_radius)
 
 
 def run_deposit(deck, deck_text: str, out_path: Path, console, force=False, until=None, threads=None):

@@ -55,7 +55,8 @@ def _brute_force(pos_by_id, rad_by_id, skin):
     return inside, ambiguous
 
 
-def _check_list(sim):
+def _check_list(sim, skin=None):
+    """skin: the list's skin (default the deck's, sim.skin_abs; the adaptive skin: sim.fp[2])."""
     s = sim.state
     pairs = _pairs_in_list(sim)
     listed = set(pairs)
@@ -63,7 +64,7 @@ def _check_list(sim):
     xref = np.empty_like(s.xref)
     xref[s.pid] = s.xref
     rad = sim.by_id("rad")
-    inside, ambiguous = _brute_force(xref, rad, sim.skin_abs)
+    inside, ambiguous = _brute_force(xref, rad, sim.skin_abs if skin is None else skin)
     assert inside - listed == set(), "pairs within r_i + r_j + skin missing from the list"
     assert listed - inside - ambiguous == set(), "pairs beyond r_i + r_j + skin in the list"
     return len(listed)
@@ -179,3 +180,49 @@ def test_list_when_a_search_chunk_overflows_its_share():
     sim.advance(1)
     assert _check_list(sim) == total
     assert int(s.nstart[s.n]) == total
+
+
+def _packed_polydisperse(ratio, n=900, seed=21):
+    """n grains of radii log-uniform in [R / ratio, R] (both ends present), dropped and rolled to
+    rest by the sequential packing in a walled box: a dense bed without overlaps, where large
+    grains touch many small ones."""
+    import math
+    from cratersim.packing import sequential_pack
+    rng = np.random.default_rng(seed)
+    rad = R * ratio ** (-rng.random(n))
+    rad[0], rad[1] = R, R / ratio
+    L = 12 * R
+    ux, uy, ua = rng.random(n), rng.random(n), 2 * math.pi * rng.random(n)
+    cs = 2.0 * rad.max()
+    nz = int(2.0 * np.sum(4 / 3 * math.pi * rad ** 3) / (0.5 * L * L) / cs) + 4
+    pos = np.zeros((n, 3))
+    stats = np.zeros(3)
+    sequential_pack(rad, L, L, ux, uy, ua, cs, nz, pos, stats)
+    box = (L, L, float(np.max(pos[:, 2] + rad)) + 4 * R)
+    return pos, rad, box
+
+
+@pytest.mark.parametrize("ratio", [5.0, 8.0])
+def test_verlet_list_equals_brute_force_at_a_large_size_ratio(ratio):
+    """The cells are sized by the largest grain (2 r_max + skin, the skin a fraction of r_max):
+    at a size ratio of 5 and more, where a cell holds many small grains and a large grain's
+    partners lie a whole cell away, the list is still exactly the brute-force one, through
+    rebuilds and re-sorts."""
+    pos, rad, box = _packed_polydisperse(ratio)
+    assert rad.max() / rad.min() >= ratio * (1 - 1e-12)
+    deck = make_deck(material=SOFT, radius=float(rad.min()), count=len(rad), box=box, radius_spread=0.0,
+                     walls=True, g=9.8, friction=0.5, restitution=0.5, skin=0.3)
+    rng = np.random.default_rng(22)
+    sim = make_simulation(deck, pos, rad, vel=1.5 * rng.standard_normal((len(rad), 3)))
+    assert sim.fp[3] >= 2.0 * rad.max() + sim.skin_abs
+    sim.set_dt(DT / ratio)
+    sim.advance(1)
+    npairs = _check_list(sim)
+    assert npairs > 2 * len(rad), "the test needs a dense bed"
+    rebuilds = int(sim.ip[7])
+    for _ in range(8):
+        sim.advance(25)
+        _check_list(sim, skin=float(sim.fp[2]))  # (the adaptive skin may have shrunk)
+        touching, _ = _brute_force(sim.by_id("pos"), sim.by_id("rad"), 0.0)
+        assert touching - set(_pairs_in_list(sim)) == set(), "a touching pair is missing from the list"
+    assert sim.ip[7] - rebuilds >= 3, "the grains must have moved through rebuilds"

@@ -91,3 +91,51 @@ def test_same_seed_same_bed_and_order_matters_only_by_id():
     c, _, _ = _pack(400, 0.015, seed=6)
     assert np.array_equal(a, b)
     assert not np.array_equal(a, c)
+
+
+def test_a_size_ratio_of_five_packs_without_overlaps_and_every_grain_rests():
+    """Radii log-uniform over a factor 5 (both ends present): the cell grid is sized by the largest
+    diameter, a small grain rolls into the gaps between large ones, and still no pair overlaps
+    (brute force), every grain is held up by its supports, and none is left unfinished."""
+    n, L, r0 = 1500, 0.02, 1e-3
+    rng = np.random.default_rng(9)
+    rad = r0 * 5.0 ** (-rng.random(n))
+    rad[0], rad[1] = r0, r0 / 5.0
+    ux, uy, ua = rng.random(n), rng.random(n), 2 * math.pi * rng.random(n)
+    cs = 2.0 * rad.max()
+    nz = int(2.0 * np.sum(4 / 3 * math.pi * rad ** 3) / (0.5 * L * L) / cs) + 4
+    pos = np.zeros((n, 3))
+    stats = np.zeros(3)
+    sequential_pack(rad, L, L, ux, uy, ua, cs, nz, pos, stats)
+    d, s = _pairs(pos, rad, 0)
+    assert np.min((d - s) / np.minimum(rad[:, None], rad[None, :])) > -1e-6
+    assert np.all(pos[:, 2] - rad >= -1e-12)
+    assert np.all(pos[:, :2] - rad[:, None] >= -1e-12) and np.all(L - pos[:, :2] - rad[:, None] >= -1e-12)
+    assert stats[0] == 0
+    for i in range(n):
+        nrm = [(pos[i] - pos[j]) / d[i, j] for j in np.nonzero(d[i] < s[i] * (1 + 1e-7))[0]]
+        if pos[i, 2] - rad[i] < 1e-9 * rad[i]:
+            nrm.append(np.array([0.0, 0.0, 1.0]))
+        for ax in (0, 1):
+            if pos[i, ax] - rad[i] < 1e-9 * rad[i]:
+                nrm.append(np.eye(3)[ax])
+            if L - pos[i, ax] - rad[i] < 1e-9 * rad[i]:
+                nrm.append(-np.eye(3)[ax])
+        assert _held(pos[i], rad[i], nrm), f"grain {i} (radius {rad[i]:.3g}) at {pos[i]} is not held up"
+
+
+def test_sequential_deposit_of_a_lognormal_deck_uses_its_radii():
+    """The deck's lognormal radii (size ratio 5) go through the deposit's placement: positions
+    inside the box, no overlaps."""
+    from cratersim.deck import validate
+    from cratersim.scene import grain_radii, initial_positions
+    deck = validate({"box": {"size": [0.015, 0.015, 0.03]}, "materials": {"g": {"density": 2500.0,
+                     "youngs_modulus": 1e8, "poisson_ratio": 0.25}},
+                     "particles": {"radius": 5e-4, "distribution": "lognormal", "sigma": 0.27, "count": 800,
+                                   "material": "g"}})
+    rad = grain_radii(deck, 800)
+    assert deck.particles.r_max / deck.particles.r_min > 5
+    pos, info = initial_positions(deck, 800, rad)
+    d, s = _pairs(pos, rad, 0)
+    assert np.min((d - s) / np.minimum(rad[:, None], rad[None, :])) > -1e-6
+    assert np.all(pos[:, 2] >= rad - 1e-12) and info["unrested"] == 0
