@@ -73,10 +73,55 @@ class Console:
     def table(self, title: str, rows, columns=("quantity", "value")):
         if self.quiet:
             return
-        from rich.table import Table
-        tb = Table(title=title)
-        for c in columns:
-            tb.add_column(c)
-        for r in rows:
-            tb.add_row(*[str(x) for x in r])
-        self.rc.print(tb)
+        print_table(self.rc, title, columns, rows)
+
+
+ELLIPSIS = "\u2026"
+
+
+def _rich_table(title, columns, rows, justify):
+    from rich.table import Table
+    tb = Table(title=title)
+    for j, c in enumerate(columns):
+        tb.add_column(c, justify=justify[j] if justify else "left")
+    for r in rows:
+        tb.add_row(*[str(x) for x in r])
+    return tb
+
+
+def _fits(renderable, width: int) -> bool:
+    """Whether rich draws renderable within width columns with no cell elided to an ellipsis."""
+    from io import StringIO
+
+    from rich.console import Console as RC
+    buf = StringIO()
+    RC(file=buf, width=width, color_system=None, highlight=False, legacy_windows=False).print(renderable)
+    return all(len(line) <= width and ELLIPSIS not in line for line in buf.getvalue().splitlines())
+
+
+def fit_tables(title, columns, rows, width: int, justify=None) -> list:
+    """Renderables that show a table readably at width: the table itself when no cell has to be
+    elided, else one key/value block per row, titled by its first cell, else plain lines."""
+    rows = [[str(x) for x in r] for r in rows]
+    whole = _rich_table(title, columns, rows, justify)
+    if _fits(whole, width) or not rows:
+        return [whole]
+    if len(columns) > 2:
+        from rich.text import Text
+        blocks = [_rich_table(f"{columns[0]} {r[0]}", ("quantity", "value"), list(zip(columns[1:], r[1:])),
+                              None) for r in rows]
+        if all(_fits(b, width) for b in blocks):
+            return ([Text(title)] if title else []) + blocks
+    from rich.text import Text
+    out = [Text(title)] if title else []
+    for r in rows:
+        for c, v in zip(columns, r):
+            out.append(Text(f"  {c}: {v}"))
+        out.append(Text(""))
+    return out
+
+
+def print_table(rc, title, columns, rows, justify=None) -> None:
+    """Print a table on the rich console rc, readable at its width (see fit_tables)."""
+    for r in fit_tables(title, columns, rows, rc.width, justify):
+        rc.print(r)

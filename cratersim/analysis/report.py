@@ -697,51 +697,49 @@ def _pm(v, e, fmt="{:.3g}"):
 
 
 def print_summary(summary, console) -> None:
-    """Print a summary (from analyse_files or analyse_run) as rich tables on ``console``."""
-    from rich.table import Table
+    """Print a summary (from analyse_files or analyse_run) as rich tables on ``console``; at a
+    width too narrow for a table, one key/value block per run (cratersim.console.fit_tables)."""
+    from ..console import print_table
 
     if "runs" not in summary:                      # a single analyse_run / analyse_bed dict
         summary = jsonable({"runs": [summary] if summary.get("kind") == "impact" else [],
                             "beds": [summary] if summary.get("kind") == "bed" else [], "scaling": None})
     runs, beds = summary.get("runs") or [], summary.get("beds") or []
     if runs:
-        t = Table(title="Impact runs (transient crater = largest radius; times after contact)")
-        for c in ("run", "U m/s", "a mm", "R_tr cm", "depth max cm", "t(max depth) ms", "pi_2", "pi_R",
-                  "ejecta", "V(>v) exponent", "angle deg", "Z", "z_c / a", "status"):
-            t.add_column(c, justify="left" if c == "run" else "right")
+        cols = ("run", "U m/s", "a mm", "R_tr cm", "depth max cm", "t(max depth) ms", "pi_2", "pi_R",
+                "ejecta", "V(>v) exponent", "angle deg", "Z", "z_c / a", "status")
+        rows = []
         for r in runs:
             imp = r.get("impact") or {}
             ej = r.get("ejecta") or {}
             zm = r.get("zmodel") or {}
             a = imp.get("radius")
-            t.add_row(r["label"], _fmt(imp.get("velocity"), "{:.0f}"), _fmt(a, "{:.2f}", 1e3),
-                      _fmt(r.get("transient_radius"), "{:.2f}", 1e2), _fmt(r.get("max_depth"), "{:.2f}", 1e2),
-                      _fmt(r.get("t_max_depth"), "{:.1f}", 1e3), _fmt(r.get("pi_2"), "{:.3e}"),
-                      _fmt(r.get("pi_R"), "{:.3f}"), str(ej.get("n_ejecta", "-")),
-                      _pm(ej.get("e"), ej.get("e_err"), "{:.2f}"),
-                      _fmt((ej.get("angle") or {}).get("mean"), "{:.1f}"), _fmt(zm.get("Z"), "{:.2f}"),
-                      _fmt(zm.get("depth") / a if zm.get("depth") is not None and a else None, "{:.2f}"),
-                      "PARTIAL" if is_partial(r) else ("complete" if r.get("status") else "-"))
-        console.print(t)
+            rows.append((r["label"], _fmt(imp.get("velocity"), "{:.0f}"), _fmt(a, "{:.2f}", 1e3),
+                         _fmt(r.get("transient_radius"), "{:.2f}", 1e2), _fmt(r.get("max_depth"), "{:.2f}", 1e2),
+                         _fmt(r.get("t_max_depth"), "{:.1f}", 1e3), _fmt(r.get("pi_2"), "{:.3e}"),
+                         _fmt(r.get("pi_R"), "{:.3f}"), str(ej.get("n_ejecta", "-")),
+                         _pm(ej.get("e"), ej.get("e_err"), "{:.2f}"),
+                         _fmt((ej.get("angle") or {}).get("mean"), "{:.1f}"), _fmt(zm.get("Z"), "{:.2f}"),
+                         _fmt(zm.get("depth") / a if zm.get("depth") is not None and a else None, "{:.2f}"),
+                         "PARTIAL" if is_partial(r) else ("complete" if r.get("status") else "-")))
+        print_table(console, "Impact runs (transient crater = largest radius; times after contact)", cols, rows,
+                    ["left" if c == "run" else "right" for c in cols])
     sc = summary.get("scaling")
     if sc:
-        t = Table(title="pi-scaling  pi_R = K pi_2^(-beta)" + (f"  ({sc['note']})" if sc.get("note") else ""))
-        for c in ("law", "K", "beta", "rms ln(pi_R / law)", "reference"):
-            t.add_column(c, justify="left" if c in ("law", "reference") else "right")
-        for row in sc.get("comparison") or []:
-            t.add_row(row["name"], _pm(row["K"], row.get("K_err")), _pm(row["beta"], row.get("beta_err")),
-                      _fmt(row.get("rms_log_dev"), "{:.3f}"), row.get("reference", ""))
-        console.print(t)
+        cols = ("law", "K", "beta", "rms ln(pi_R / law)", "reference")
+        rows = [(row["name"], _pm(row["K"], row.get("K_err")), _pm(row["beta"], row.get("beta_err")),
+                 _fmt(row.get("rms_log_dev"), "{:.3f}"), row.get("reference", ""))
+                for row in sc.get("comparison") or []]
+        print_table(console, "pi-scaling  pi_R = K pi_2^(-beta)" + (f"  ({sc['note']})" if sc.get("note") else ""),
+                    cols, rows, ["left" if c in ("law", "reference") else "right" for c in cols])
     if beds:
-        t = Table(title="Beds")
-        for c in ("bed", "grains", "surface height cm", "porosity", "bulk density kg/m^3",
-                  "contacts/grain", "settled"):
-            t.add_column(c, justify="left" if c == "bed" else "right")
-        for b in beds:
-            t.add_row(b["label"], str(b.get("n_grains", "-")), _fmt(b.get("surface_height"), "{:.3f}", 1e2),
-                      _fmt(b.get("porosity"), "{:.3f}"), _fmt(b.get("bulk_density"), "{:.0f}"),
-                      _fmt(b.get("contacts_per_grain"), "{:.2f}"), str(b.get("settled", "-")))
-        console.print(t)
+        cols = ("bed", "grains", "surface height cm", "porosity", "bulk density kg/m^3", "contacts/grain",
+                "settled")
+        rows = [(b["label"], str(b.get("n_grains", "-")), _fmt(b.get("surface_height"), "{:.3f}", 1e2),
+                 _fmt(b.get("porosity"), "{:.3f}"), _fmt(b.get("bulk_density"), "{:.0f}"),
+                 _fmt(b.get("contacts_per_grain"), "{:.2f}"), str(b.get("settled", "-")))
+                for b in beds]
+        print_table(console, "Beds", cols, rows, ["left" if c == "bed" else "right" for c in cols])
     for fig in summary.get("figures") or []:
         console.print(f"figure: {fig}")
     for note in summary.get("notes") or []:

@@ -442,34 +442,28 @@ def _plot(report, path):
 
 
 def print_report(report, rc):
-    from rich.table import Table
+    """The report's tables on the rich console rc, readable at its width (console.print_table)."""
+    from ..console import print_table
     for name, kn in report["knobs"].items():
-        tb = Table(title=name)
-        tb.add_column("setting")
-        tb.add_column("wall s")
-        for e in kn["errors"]:
-            tb.add_column(e)
+        rows = []
         for r in kn["rows"]:
             star = " (default)" if r["setting"] == kn["default"] else ""
-            tb.add_row(f"{r['setting']:g}{star}", f"{r['wall']:.2f}",
-                       *[f"{r.get(e, float('nan')):.3g}" for e in kn["errors"]])
-        rc.print(tb)
+            rows.append((f"{r['setting']:g}{star}", f"{r['wall']:.2f}",
+                         *[f"{r.get(e, float('nan')):.3g}" for e in kn["errors"]]))
+        print_table(rc, name, ("setting", "wall s", *kn["errors"]), rows)
     dm = report.get("deposit_methods")
     if dm:
-        tb = Table(title="deposit.method: small bed, three seeds each (mean +- seed std)")
-        for c in ("quantity", "sequential", "fall"):
-            tb.add_column(c)
+        rows = []
         for k, fmt in (("porosity", ".4f"), ("bulk_porosity", ".4f"), ("contacts", ".2f"), ("surface", ".4g"),
                        ("radius", ".4g"), ("bed_wall", ".1f")):
-            tb.add_row(k.replace("_", " ") + (" (m)" if k in ("surface", "radius") else " (s)" if k == "bed_wall"
-                                              else ""),
-                       *[f"{dm['summary'][m][k]['mean']:{fmt}} +- {dm['summary'][m][k]['std']:{fmt}}"
-                         for m in ("sequential", "fall")])
-        rc.print(tb)
+            rows.append((k.replace("_", " ") + (" (m)" if k in ("surface", "radius") else " (s)" if k == "bed_wall"
+                                                else ""),
+                         *[f"{dm['summary'][m][k]['mean']:{fmt}} +- {dm['summary'][m][k]['std']:{fmt}}"
+                           for m in ("sequential", "fall")]))
+        print_table(rc, "deposit.method: small bed, three seeds each (mean +- seed std)",
+                    ("quantity", "sequential", "fall"), rows)
     pc = report["paper_cost"]
-    tb = Table(title=f"paper impact (384,000 grains, 40 ms, 300 m/s) at {pc['rate']:.3g} particle-steps/s")
-    for c in ("safety", "dt s", "particle-steps", "hours"):
-        tb.add_column(c)
-    for r in pc["rows"]:
-        tb.add_row(f"{r['safety']:g}", f"{r['dt']:.3g}", f"{r['particle_steps']:.3g}", f"{r['hours']:.1f}")
-    rc.print(tb)
+    rows = [(f"{r['safety']:g}", f"{r['dt']:.3g}", f"{r['particle_steps']:.3g}", f"{r['hours']:.1f}")
+            for r in pc["rows"]]
+    print_table(rc, f"paper impact (384,000 grains, 40 ms, 300 m/s) at {pc['rate']:.3g} particle-steps/s",
+                ("safety", "dt s", "particle-steps", "hours"), rows)
