@@ -385,9 +385,10 @@ def _recommended(msg, key):
 DEPOSIT_RUNS = {
     # name: (overrides, --until or None for the whole deposit)
     "E 1e6 Pa (fall and bed)": (["materials.quartz.youngs_modulus=1e6", "deposit.youngs_modulus=1e6"], None),
-    # (no relaxation after the ramp: at 1e12 Pa its steps would cost minutes, and the ramp's
-    # stability is what this case is for)
-    "E 1e12 Pa (ramped from 1e8)": (["materials.quartz.youngs_modulus=1e12", "deposit.final_settle_time=0"], None),
+    # (no relaxation after the ramp, and short ramp stages: at 1e12 Pa each step is costly, and
+    # the stability of the stage-to-stage stiffening is what this case is for)
+    "E 1e12 Pa (ramped from 1e8)": (["materials.quartz.youngs_modulus=1e12", "deposit.final_settle_time=0",
+                                     "deposit.ramp_stage_time=0.003"], None),
     "restitution 1 (grains)": (["contact.restitution=1"], 0.03),
     "restitution 1 (walls)": (["walls.restitution=1"], 0.03),
     "friction 0": (["contact.friction=0", "walls.friction=0"], 0.03),
