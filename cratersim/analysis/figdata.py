@@ -8,8 +8,10 @@ impact point (x, y) and the pre-impact surface level L (z): ``x = x - x_impact``
 radii) of the vertical x-z plane through the impact point, ``|y - y_impact| < slab``, at the
 first snapshot (the bed, "t = 0") and at the snapshots nearest the paper's 5, 25 and 40 ms
 after contact, scaled to the run by :func:`cratersim.analysis.paper.time_scale` (1 for the
-paper's run, 1/2 at 4 g and equal pi_2); each section says its target and its actual time, and
-``beyond_end`` when the run ends before the target (the last snapshot is shown then).  Per grain:
+paper's run, 1/2 at 4 g and equal pi_2); the four are distinct snapshots (a target whose nearest
+snapshot an earlier target took gets the next one; targets past the run's end take the last
+snapshots), each says its target and its actual time, and ``beyond_end`` when the run ends
+before the target.  Per grain:
 ``x``, ``z``, ``layer`` (its initial depth below L in bands of 10 grain radii,
 ``floor(max(L - z0, 0) / (10 r_g))``, the paper's colour layers) and ``ejected`` (1 if launched by
 then).  ``r``: the grain radius (one number when all are equal, else one per grain).
@@ -48,21 +50,40 @@ def section_targets(imp) -> list[tuple[str, float, float | None]]:
     return [("bed", 0.0, None)] + [(f"{1e3 * t:g} ms", t, k * t) for t in _paper.SECTION_TIMES]
 
 
+def distinct_snapshots(time) -> np.ndarray:
+    """Indices of the snapshots with distinct times (the first of a repeated time: a run's last
+    snapshot can be written twice, by the schedule and again at its end)."""
+    t = np.asarray(time, dtype=float)
+    if t.size == 0:
+        return np.zeros(0, np.int64)
+    keep = np.concatenate([[True], np.diff(t) > 0])
+    return np.flatnonzero(keep).astype(np.int64)
+
+
 def pick_sections(time, t_contact, imp) -> list[dict]:
-    """Snapshot index, target and actual time of every section (see the module docstring)."""
+    """Snapshot index, target and actual time of every section (see the module docstring): each
+    the snapshot nearest its target, moved to the next free one where two targets would share a
+    snapshot (targets past the run's end all fall on the last), so that the sections show
+    distinct times whenever the run has as many distinct snapshots."""
     t = np.asarray(time, dtype=float)
     t0 = t_contact if t_contact is not None and np.isfinite(t_contact) else t[0]
     ts = t - t0
+    u = distinct_snapshots(t)
+    targets = section_targets(imp)
+    n = len(targets)
+    j = [0 if target is None else int(np.argmin(np.abs(ts[u] - target))) for _, _, target in targets]
+    if u.size >= n:
+        for i in range(1, n):                 # strictly increasing ...
+            j[i] = max(j[i], j[i - 1] + 1)
+        for i in range(n - 1, -1, -1):        # ... and within the snapshots
+            j[i] = min(j[i], u.size - n + i, j[i + 1] - 1 if i + 1 < n else u.size - 1)
+    step = ts[u[-1]] - ts[u[-2]] if u.size > 1 else 0.0
     out = []
-    for name, tp, target in section_targets(imp):
-        if target is None:
-            out.append({"name": name, "paper_time": 0.0, "target": None, "index": 0,
-                        "time": float(ts[0]), "beyond_end": False})
-            continue
-        i = int(np.argmin(np.abs(ts - target)))
-        out.append({"name": name, "paper_time": tp, "target": float(target),
+    for (name, tp, target), ji in zip(targets, j):
+        i = int(u[ji])
+        out.append({"name": name, "paper_time": tp, "target": None if target is None else float(target),
                     "index": i, "time": float(ts[i]),
-                    "beyond_end": bool(target > ts[-1] + 0.5 * (ts[-1] - ts[-2] if ts.size > 1 else 0.0))})
+                    "beyond_end": False if target is None else bool(target > ts[-1] + 0.5 * step)})
     return out
 
 

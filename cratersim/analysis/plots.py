@@ -9,9 +9,10 @@ of each of its figures, and is drawn with open markers or dashed lines in the fi
 * ``<run>_bed.png`` (Fig. 2): the bed before impact, the grains within 2 grain radii of the
   vertical x-z plane through the impact point, at true size over the whole box, coloured in
   bands of 10 grain radii of initial depth.
-* ``<run>_cross_sections.png`` (Fig. 3): the same slab at the snapshots nearest the paper's
-  5, 25 and 40 ms after contact (scaled to the run, see figdata), out to 1.6 R; grains launched by
-  then in orange, the projectile in grey.
+* ``<run>_cross_sections.png`` (Fig. 3): the same slab at four distinct snapshots, each titled
+  with its own time: the first (the bed) and those nearest the paper's 5, 25 and 40 ms after
+  contact (scaled to the run, see figdata), out to 1.6 R; grains launched by then in orange, the
+  projectile in grey.
 * ``<run>_crater.png``: crater radius and depth against time since contact.
 * ``<run>_zmodel.png`` (Fig. 6): initial positions of the ejecta (signed horizontal distance
   from the impact axis against height below the surface, both over R; out to 1.3 R), coloured
@@ -166,9 +167,14 @@ def plot_bed_section(run, png):
 
 
 def plot_cross_sections(run, png):
-    """Fig. 3 style cross sections at the paper's 5 / 25 / 40 ms (module docstring)."""
+    """Fig. 3 style cross sections: the bed and the paper's 5 / 25 / 40 ms (module docstring), one
+    panel per distinct snapshot."""
     fd = _sections(run)
-    secs = fd["sections"][1:] or fd["sections"]
+    secs, seen = [], set()
+    for sec in fd["sections"]:
+        if sec["index"] not in seen:          # a run with too few snapshots: each one panel
+            seen.add(sec["index"])
+            secs.append(sec)
     R = _scale_R(run)
     bx = fd["box_x"]
     half = min(1.6 * R, max(-bx[0], bx[1]))
@@ -179,12 +185,13 @@ def plot_cross_sections(run, png):
     k = fd.get("time_scale")
     axes = [fig.add_subplot(1, n, j + 1) for j in range(n)]
     fig.subplots_adjust(left=0.06, right=0.99, bottom=0.16, top=0.80, wspace=0.28)
+    d = next((d for d in range(1, 5) if len({f"{1e3 * s['time']:.{d}f}" for s in secs}) == n), 4)
     for ax, sec in zip(axes, secs):
         _draw_section(ax, sec, fd, (-half, half), (zlo, zhi))
         target = (f"paper's {sec['name']}" + (f" x {k:.2f}" if k and abs(k - 1) > 0.005 else "")
-                  if sec.get("target") is not None else "")
+                  if sec.get("target") is not None else "the first snapshot: the bed")
         extra = " - BEYOND THE RUN'S END" if sec.get("beyond_end") else ""
-        ax.set_title(f"t = {1e3 * sec['time']:.1f} ms after contact\n({target}){extra}", fontsize=8)
+        ax.set_title(f"t = {1e3 * sec['time']:.{d}f} ms after contact\n({target}){extra}", fontsize=8)
     fig.suptitle(_title(run, f"cross sections |y - y_impact| < {1e3 * fd['slab']:.1f} mm "
                              f"(orange: launched ejecta)"), fontsize=9)
     return _save(fig, png)
