@@ -45,5 +45,6 @@ def run_demo(outdir: Path, console, force=False):
         print_summary(summary, console.rc)
     t3 = time.perf_counter()
     console.print(f"demo done in {t3 - t0:.0f} s (deposit {t1 - t0:.0f} s, impact {t2 - t1:.0f} s, "
-                  f"analysis {t3 - t2:.1f} s); files in {outdir}/")
+                  f"analysis {t3 - t2:.1f} s)")
+    console.print(f"files in {outdir}/ (ParaView: {run.with_suffix('.xdmf')})")
     return dict(deposit=t1 - t0, impact=t2 - t1, analyse=t3 - t2, summary=summary)
