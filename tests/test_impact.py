@@ -58,14 +58,18 @@ def test_crater_ejecta_and_energy(impact_run):
 def test_paraview_sidecar_points_at_existing_datasets(impact_run):
     x = (impact_run / "run.xdmf").read_text()
     refs = set(re.findall(r"run\.h5:(/[\w/]+)", x))
-    assert {"/snapshots/pos", "/snapshots/vel", "/grains/radius", "/grains/id"} <= refs
+    assert {"/grains/radius", "/grains/id"} <= refs
+    assert "HyperSlab" not in x  # ParaView loads only the first of such grids (tests/io/test_xdmf.py)
     with h5py.File(impact_run / "run.h5") as f:
         for r in refs:
             assert r in f
         n = f["grains/id"].shape[0]
-        S = f["snapshots/time"].shape[0]
+        S = len(set(f["snapshots/time"][...].tolist()))
+        for k in f["xdmf"]:
+            assert np.array_equal(f[f"xdmf/{k}/pos"][...], f["snapshots/pos"][int(k)], equal_nan=True)
     assert f'NumberOfElements="{n}"' in x
-    assert x.count("<Grid Name=\"t") == S
+    assert x.count('<Grid Name="grains_') == S == len({r for r in refs if r.endswith("/pos")})
+    assert x.count('<Grid Name="projectile_') == S
 
 
 def test_bed_file_is_not_modified(impact_run):
