@@ -71,7 +71,7 @@ def _lines(path: Path) -> list[str]:
     return raw.decode("utf-8", errors="replace").splitlines()
 
 
-def guess_format(path, lines) -> str:
+def guess_format(lines) -> str:
     """dump: the first line is an ITEM; data: a header line "N atoms" before the first section;
     anything else is read as text."""
     head = [ln.split("#", 1)[0].strip() for ln in lines[:64]]
@@ -95,9 +95,10 @@ def read(path, fmt: str | None = None, columns: str | None = None, skip: int = 0
     if skip < 0:
         raise FileFormatError(f"--skip {skip}: must be >= 0")
     lines = _lines(path)
-    fmt = fmt or guess_format(path, lines)
-    if columns is not None and fmt != "text":
-        raise FileFormatError(f"--columns applies to --format text only ({path} is read as {fmt})")
+    fmt = fmt or guess_format(lines)
+    for opt, given in (("--columns", columns is not None), ("--skip", skip != 0)):
+        if given and fmt != "text":
+            raise FileFormatError(f"{opt} applies to --format text only ({path} is read as {fmt})")
     if fmt == "lammps-data":
         cols, rows, box, head = _read_data(path, lines)
     elif fmt in ("lammps-dump", "liggghts-dump"):

@@ -77,7 +77,7 @@ def test_liggghts_dump_last_frame(tmp_path):
     np.testing.assert_array_equal(g.omg[:, 0], [0, 1, 0])
     assert g.types.tolist() == [1, 1, 2]
     np.testing.assert_array_equal(g.box, [[-0.01, 0.01], [-0.01, 0.01], [0, 0.03]])
-    assert foreign.guess_format(None, DUMP.splitlines()) == "lammps-dump"
+    assert foreign.guess_format(DUMP.splitlines()) == "lammps-dump"
 
 
 def test_lammps_data_matches_the_dump(tmp_path):
