@@ -209,9 +209,10 @@ def _finish(sim, out, p, deck, console, ckpt):
               region=m["region"], settled=bool(p["settled"]), settle_time=float(p["settle_time"] or 0.0),
               youngs_modulus_fall=float((deck.deposit.youngs_modulus if deck.deposit.method == "fall" else None)
                                         or deck.materials[deck.particles.material].youngs_modulus),
-              grain_density=rho, method=deck.deposit.method, bulk_porosity=bulk,
+              grain_density=rho, method=p.get("method", deck.deposit.method), bulk_porosity=bulk,
               roughness=m["roughness"], placement_wall_time=float(p.get("placement_wall", 0.0)),
               placement_unrested=int(p.get("placement_unrested", 0)))
+    out.attrs("bed", **p.get("bed_attrs", {}))  # what an imported bed adds (stages.importbed)
     if p["stages"]:
         cols = p["stages"][0].keys()
         for c in cols:
