@@ -209,7 +209,7 @@ def print_history(r: dict, rows=12):
 def peers_impact(ms: float, adaptive: bool, sample_ms: float = 0.05) -> dict:
     from bed_throughput import DEFAULT_BED, read_lammps_data
     from peers import build_impact
-    from cratersim.solver import adaptive_limits, time_step
+    from cratersim.physics.timestep import adaptive_limits, time_step
     bed = read_lammps_data(DEFAULT_BED)
     sim = build_impact(bed, 300.0)
     s = sim.state
@@ -265,7 +265,7 @@ def report_peers(a: dict, f: dict, ms: float):
 
 def paper_limits():
     """The paper impact's (fixed dt, dtmax, P_gg, P_gw, P_gb): real quartz grains of 1 mm, a 3 mm
-    aluminium sphere at 300 m/s, rigid walls, safety 0.2 (solver.adaptive_limits' formulas)."""
+    aluminium sphere at 300 m/s, rigid walls, safety 0.2 (physics.timestep.adaptive_limits' formulas)."""
     from cratersim.physics.contact import effective_modulus, hertz_contact_time, rayleigh_time
     r, rho, E, nu, s = 1e-3, 2650.0, 9.4e10, 0.17, 0.2
     m = 4 / 3 * math.pi * r ** 3 * rho

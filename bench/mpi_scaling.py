@@ -29,17 +29,19 @@ PAPER_N = 384_000
 
 
 def worker(args):
+    from cratersim.parallel import stepper
     from cratersim.parallel.comm import world
     import numpy as np
     from bed_throughput import build, read_lammps_data
     comm = world()
     bed = read_lammps_data(args.bed)
     sim = build(bed, args.tile)
-    sim.advance(args.warm)  # the engine starts (scatter) and kernels load
-    eng = sim._engine
+    step = stepper(sim)  # an Engine under mpiexec, as the stages advance a run
+    step.advance(args.warm)  # the engine starts (scatter) and kernels load
+    eng = step if step is not sim else None
     c0 = eng.comm_time if eng else 0.0
     t = time.perf_counter()
-    sim.advance(args.steps)
+    step.advance(args.steps)
     wall = time.perf_counter() - t
     comm_t = (eng.comm_time - c0) if eng else 0.0
     out = dict(n=sim.state.n, steps=args.steps, wall=wall, rate=sim.state.n * args.steps / wall,

@@ -177,7 +177,7 @@ def build_impact(bed, vimp=100.0, restitution=0.4, friction=0.5, cap=CAP, skin=0
     contact.friction_cap; skin, adaptive: neighbour.skin (the peers' 0.3 mm) and .adaptive)."""
     from cratersim.deck import validate
     from cratersim.scene import make_simulation
-    from cratersim.solver import build_tables
+    from cratersim.physics.tables import build_tables
     (x0, x1), (y0, y1) = bed["box"]["x"], bed["box"]["y"]
     pos = bed["pos"] - np.array([x0, y0, 0.0])
     L = (x1 - x0, y1 - y0, max(0.02, float(pos[:, 2].max()) * 1.5))

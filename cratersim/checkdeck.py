@@ -47,8 +47,8 @@ def _adaptive(deck) -> bool:
 def plan_run(deck) -> dict:
     """The stage's numbers: rows for the table, grains, dt, steps (an upper bound for a deposit,
     which stops once settled), friction on/off, and what measure_rate needs."""
-    from .solver import build_tables, time_step
-    from .scene import material_names
+    from .physics.tables import build_tables, material_names
+    from .physics.timestep import time_step
     rows = []
     tangent = deck.contact.friction > 0 or deck.walls.friction > 0
     if deck.impact is None:

@@ -629,9 +629,9 @@ def refuse_static_load(deck: "Deck", stages: list) -> None:
 
 def refuse_unrunnable_bed(deck: "Deck") -> None:
     """A bed deck that validates but whose deposit cannot run, or would write a wrong bed."""
-    from .solver import build_tables, time_step
+    from .physics.tables import build_tables, material_names
+    from .physics.timestep import time_step
     from .physics.contact import hertz_peak_overlap
-    from .scene import material_names
     from .stages.deposit import plan
     d, p, g = deck.deposit, deck.particles, deck.gravity.g
     r = p.nominal_radius

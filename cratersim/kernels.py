@@ -1598,7 +1598,7 @@ def _max_of(a):
 # about to be (_closing: the listed grain pairs, the grains with a wall slot toward the walls
 # they are near, each large body's candidates; grains in free flight with no listed partner do
 # not count) and the step that speed needs, target = min(safety t_R, safety t_Hertz(v) / 5)
-# (solver.time_step's rule, t_Hertz = C v^(-1/5) for each kind of contact), and dt_rule moves dt
+# (physics.timestep.time_step's rule, t_Hertz = C v^(-1/5) for each kind of contact), and dt_rule moves dt
 # toward it: down to it at once, up by at most DT_GROW a look, never above safety t_R; changes
 # under DT_HYST are not made (no churn).  The look counts steps, never list builds (their steps
 # differ between rank counts) or time, and comes before a step's closing kick, where a chunk

@@ -475,7 +475,7 @@ def sequential_positions(deck, n: int, radii: np.ndarray) -> tuple[np.ndarray, d
     """The deck's grains dropped and rolled to rest in its box (random numbers keyed by seed and id);
     and the count of grains left after MAX_MOVES without a three-point rest (the relaxation settles them)."""
     from .errors import DeckError
-    from .scene import uniform
+    from .rng import uniform
     L = deck.box.size
     rmax = float(radii.max())
     if L[0] < 2 * rmax or L[1] < 2 * rmax:

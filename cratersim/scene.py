@@ -1,7 +1,7 @@
 """Deck -> initial state: grain placement, material tables, cells, skin, large bodies.
 
 Randomness is keyed by (seed, particle id, stream), never by rank or array index
-(a counter-based splitmix64 hash), so the same deck always builds the same bed.
+(rng.uniform, a counter-based hash), so the same deck always builds the same bed.
 """
 from __future__ import annotations
 
@@ -10,22 +10,9 @@ import math
 import numpy as np
 
 from .errors import DeckError
-from .solver import Simulation, build_tables
-
-_M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
-
-
-def uniform(seed: int, ids: np.ndarray, stream: int) -> np.ndarray:
-    """U[0,1) per id: splitmix64 of (seed, id, stream)."""
-    with np.errstate(over="ignore"):
-        z = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)
-             + np.asarray(ids, dtype=np.uint64) * np.uint64(0xBF58476D1CE4E5B9)
-             + np.uint64(stream) * np.uint64(0x94D049BB133111EB))
-        z = z + np.uint64(0x9E3779B97F4A7C15)
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+from .physics.tables import build_tables, material_names
+from .rng import uniform
+from .solver import Simulation
 
 
 def grain_radii(deck, n: int) -> np.ndarray:
@@ -92,15 +79,6 @@ def place_grains(deck, n: int, radii: np.ndarray) -> np.ndarray:
                         f"{deck.deposit.fall_gap} of a diameter), reach z = {top:.4g} m above the lid at "
                         f"{L[2]:g} m: enlarge box.size[2], lower particles.count or deposit.fall_gap")
     return pos
-
-
-def material_names(deck) -> list[str]:
-    names = [deck.particles.material]
-    if deck.projectile is not None and deck.projectile.material not in names:
-        names.append(deck.projectile.material)
-    if deck.walls.material is not None and deck.walls.material not in names:
-        names.append(deck.walls.material)
-    return names
 
 
 def make_simulation(deck, pos, radii, vel=None, omg=None, mat=None, ids=None, tables=None,

@@ -1,175 +1,26 @@
-"""The time loop: owns the State and the kernel parameters, advances it, reports energies.
+"""The serial time loop: owns the State and the kernel parameters, advances it, reports energies.
 
-No physics here (that is in physics/ and kernels), no printing or files (observers do that).
+No physics here (that is in physics/ and kernels), no printing or files (observers do that),
+no MPI (a stage wraps a Simulation in parallel.engine.Engine under mpiexec: parallel.stepper).
 """
 from __future__ import annotations
-
-import math
-from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from . import kernels as K
 from .errors import StabilityError
+from .physics.tables import Tables, build_tables, material_names
 from .precompile import run_advance
-from .physics.contact import alpha_paper, damping_alpha, effective_modulus, shear_ratio, rayleigh_time, hertz_contact_time
-from .state import State
+from .state import State, capacity_statuses, grow_for, kernel_args
 
 WALL_NAMES = ("x-", "x+", "y-", "y+", "floor", "lid")
-
-
-@dataclass
-class Tables:
-    """Per material pair and per material-wall coefficients, as the kernels take them."""
-    names: list[str]
-    E: np.ndarray
-    nu: np.ndarray
-    rho: np.ndarray
-    est: np.ndarray
-    ktr: np.ndarray
-    alph: np.ndarray
-    mu: np.ndarray
-    estw: np.ndarray
-    ktrw: np.ndarray
-    alphw: np.ndarray
-    muw: np.ndarray
-    e_pair: np.ndarray
-    e_wall: float
-    damping: str
-    cap: str = "elastic"  # contact.friction_cap
-    kmu: np.ndarray | None = None   # mu as the kernels take it: -mu where the cap is on the total
-    kmuw: np.ndarray | None = None  # normal force (kernels._hertz), mu where on the elastic part
-
-    def __post_init__(self):
-        sign = -1.0 if self.cap == "normal" else 1.0
-        self.kmu = sign * self.mu
-        self.kmuw = sign * self.muw
-
-
-def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tables:
-    E_override = E_override or {}
-    nm = len(names)
-    mats = [deck.materials[n] for n in names]
-    E = np.array([E_override.get(n, m.youngs_modulus) for n, m in zip(names, mats)])
-    nu = np.array([m.poisson_ratio for m in mats])
-    rho = np.array([m.density for m in mats])
-    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm, 3)); mu = np.zeros((nm, nm))
-    e_pair = np.zeros((nm, nm))
-    model = deck.contact.damping
-    for a in range(nm):
-        for b in range(nm):
-            e, m_ = deck.pair_coefficients(names[a], names[b])
-            est[a, b] = effective_modulus(E[a], nu[a], E[b], nu[b])
-            ktr[a, b] = shear_ratio(nu[a], nu[b])
-            alph[a, b, 0] = damping_alpha(e, model)
-            alph[a, b, 1] = alpha_paper(e)
-            alph[a, b, 2] = alph[a, b, 1] * math.sqrt(ktr[a, b])  # as the kernels take it
-            mu[a, b] = m_
-            e_pair[a, b] = e
-    w = deck.walls
-    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros((nm, 3)); muw = np.zeros(nm)
-    for a in range(nm):
-        if w.material is None:
-            estw[a] = effective_modulus(E[a], nu[a], None, None)
-            ktrw[a] = shear_ratio(nu[a])
-        else:
-            wm = deck.materials[w.material]
-            Ew = E_override.get(w.material, wm.youngs_modulus)
-            estw[a] = effective_modulus(E[a], nu[a], Ew, wm.poisson_ratio)
-            ktrw[a] = shear_ratio(nu[a], wm.poisson_ratio)
-        alphw[a, 0] = damping_alpha(w.restitution, model)
-        alphw[a, 1] = alpha_paper(w.restitution)
-        alphw[a, 2] = alphw[a, 1] * math.sqrt(ktrw[a])
-        muw[a] = w.friction
-    return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model,
-                  deck.contact.friction_cap)
-
-
-@dataclass
-class StepLimits:
-    rayleigh: float
-    hertz: float
-    v_max: float
-    dt: float
-    limit: str  # which limit set dt
-    safety: float
-
-
-def time_step(deck, tables: Tables, grain_mat: int, rmin: float, v_max: float,
-              body: tuple[float, float, int] | None = None) -> StepLimits:
-    """dt = safety * min(t_Rayleigh, t_Hertz(v_max) / 5)  (docs/model.md sec. 6).
-
-    t_Hertz is the elastic Hertz contact duration at the largest expected closing speed,
-    for grain-grain and (with a body of radius rb, mass mb, material mb_mat) grain-body.
-    Dividing it by 5 makes safety=0.2 resolve the fastest contact with at least 25 steps.
-    """
-    g = grain_mat
-    tR = rayleigh_time(rmin, tables.rho[g], tables.E[g], tables.nu[g])
-    m = 4.0 / 3.0 * math.pi * rmin ** 3 * tables.rho[g]
-    tc = hertz_contact_time(m / 2, rmin / 2, tables.est[g, g], v_max)
-    if body is not None:
-        rb, mb, bm = body
-        tcb = hertz_contact_time(m * mb / (m + mb), rmin * rb / (rmin + rb), tables.est[g, bm], v_max)
-        tc = min(tc, tcb)
-    s = deck.time.safety
-    if deck.time.dt != "auto":
-        return StepLimits(tR, tc, v_max, float(deck.time.dt), "deck (time.dt)", s)
-    if tR <= tc / 5:
-        return StepLimits(tR, tc, v_max, s * tR, "Rayleigh time", s)
-    return StepLimits(tR, tc, v_max, s * tc / 5, f"Hertz contact time at {v_max:.3g} m/s", s)
-
-
-def follows_flow(deck) -> bool:
-    """Whether the deck's time step follows the flow (time.adaptive, with time.dt = "auto")."""
-    return deck.time.dt == "auto" and bool(deck.time.adaptive)
-
-
-def adaptive_limits(deck, tables: Tables, grain_mat: int, rmin: float,
-                    body: tuple[float, float, int] | None = None) -> tuple[float, float, float, float]:
-    """fp[13:17] of the adaptive time step (kernels.DT_*): the largest dt, safety x t_Rayleigh, and
-    the prefactors P of dt = P v^(-1/5) = safety x t_Hertz(v) / 5 for grain-grain, grain-wall
-    and (with a body (rb, mb, material)) grain-body contacts at closing speed v: time_step's
-    rule, at the closing speed the kernel measures.  The walls' P: the grain against a wall of
-    the walls' material (rigid without one), which time_step does not take (its speed is U)."""
-    g = grain_mat
-    s = deck.time.safety
-    tR = rayleigh_time(rmin, tables.rho[g], tables.E[g], tables.nu[g])
-    m = 4.0 / 3.0 * math.pi * rmin ** 3 * tables.rho[g]
-    p_gg = s * hertz_contact_time(m / 2, rmin / 2, tables.est[g, g], 1.0) / 5.0
-    p_gw = s * hertz_contact_time(m, rmin, tables.estw[g], 1.0) / 5.0
-    p_gb = 0.0
-    if body is not None:
-        rb, mb, bm = body
-        p_gb = s * hertz_contact_time(m * mb / (m + mb), rmin * rb / (rmin + rb), tables.est[g, bm], 1.0) / 5.0
-    return s * tR, p_gg, p_gw, p_gb
-
-
-#: kernel statuses that ask for larger arrays, and the State method that makes room
-CAPACITY = {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross", K.WALL_FULL: "grow_walls"}
 
 
 def dot(a, b) -> float:
     """a . b without BLAS (numpy's own loop): a BLAS thread pool left spinning after the call
     would take a core from the next step's numba threads (see cratersim/__init__.py)."""
     return float(np.einsum("i,i->", a, b))
-
-
-def grow_for(s: State, status: int, need: int):
-    """Enlarge what a LIST_FULL / CAND_FULL / CROSS_FULL / WALL_FULL status ran out of (need: ip[9])."""
-    getattr(s, CAPACITY[status])(int(need))
-
-
-def kernel_args(s: State, t: Tables, fp, ip, info) -> tuple:
-    """The arguments of kernels.advance, in its order."""
-    return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
-            s.wnum, s.wslot, s.wgrain, s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
-            s.nstart, s.nj, s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum,
-            s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
-            s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
-            s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
-            s.bold_hist, s.mark,
-            t.est, t.ktr, t.alph, t.kmu, t.estw, t.ktrw, t.alphw, t.kmuw, fp, ip, info)
 
 
 class Simulation:
@@ -212,6 +63,33 @@ class Simulation:
         self.work_modulus = 0.0  # elastic energy injected by modulus switches (a source)
         self.et_ref = None
         self.primed = False
+
+    @classmethod
+    def from_checkpoint(cls, data, deck, tables: Tables | None = None) -> "Simulation":
+        """The Simulation a checkpoint's or bed's /state holds (io.files.read_state's data): its
+        state, kernel parameters and clock as saved.  tables: the deck's, where the caller has
+        them (built here for the modulus the state was saved at otherwise)."""
+        if tables is None or data.E_override:
+            tables = build_tables(deck, material_names(deck), data.E_override)
+        sim = cls.__new__(cls)
+        sim.deck = deck
+        sim.tables = tables
+        sim.E_override = data.E_override
+        sim.tangent = data.tangent
+        sim.fp = data.fp
+        sim.ip = data.ip
+        sim.grid = tuple(int(x) for x in data.ip[0:3])
+        sim.info = np.zeros(2)
+        sim.state = data.state
+        sim.step = data.step
+        sim.step0 = data.step0
+        sim.t0 = data.t0
+        sim.dt = data.dt
+        sim.skin_abs = data.skin
+        sim.work_modulus = data.work_modulus
+        sim.et_ref = data.et_ref
+        sim.primed = True
+        return sim
 
     # -- parameters ------------------------------------------------------------------
     def set_dt(self, dt: float):
@@ -285,7 +163,7 @@ class Simulation:
                 self.rebase_time()
                 self.set_dt(self.fp[17])
                 return done_total
-            if st in CAPACITY:
+            if st in capacity_statuses():
                 grow_for(s, st, self.ip[9])
                 resume = 2 if resume == 2 else 1
                 self.ip[8] = 1
@@ -297,28 +175,7 @@ class Simulation:
         changed dt (after that step: the time rebased, self.dt the new step)."""
         if not self.primed:
             self.prime()
-        from .parallel.comm import world
-        comm = world()
-        if comm.size > 1:
-            if self._engine is None:
-                from .parallel.engine import Engine
-                self._engine = Engine(self, comm)
-            return self._engine.advance(nsteps)
         return self._advance(nsteps, 0)
-
-    # Under MPI the state below is the driver copy: after every advance() it holds all grains,
-    # gathered from the ranks (parallel/engine.py).  Assigning a new state drops the ranks'
-    # copies, so that the next advance() takes its grains from it again.
-    _engine = None
-
-    @property
-    def state(self) -> State:
-        return self._state
-
-    @state.setter
-    def state(self, st: State):
-        self._state = st
-        self._engine = None
 
     def dt_advice(self) -> str:
         """What to change about the time step, for the deck as it sets dt."""

@@ -206,6 +206,13 @@ class State:
             if getattr(self, k).shape[0] >= v.shape[0]:
                 getattr(self, k)[: v.shape[0]] = v
 
+    def fill_cross_slots(self):
+        """The threaded pair pass's cross slots for the current list (as a list build makes them)."""
+        from .kernels import _cross_slots
+        while (need := _cross_slots(self.nstart, self.nj, self.n, self.bsum, self.trs, self.xk,
+                                    self.xr)) > self.cross_cap:
+            self.grow_cross(int(need))
+
     def fixed_bytes(self) -> int:
         """Bytes of the pair pass's batch buffers: a fixed amount (at most 16 blocks), not per grain."""
         return batch_bytes(self.n)
@@ -220,3 +227,29 @@ class State:
                     seen.add(id(b))
                     total += b.nbytes
         return total
+
+
+# ---- the kernel ABI: what the compiled loop takes, and how a State makes room ----------------
+
+def capacity_statuses() -> dict:
+    """Kernel statuses that ask for larger arrays, and the State method that makes room."""
+    from . import kernels as K
+    return {K.LIST_FULL: "grow_pairs", K.CAND_FULL: "grow_cands", K.CROSS_FULL: "grow_cross",
+            K.WALL_FULL: "grow_walls"}
+
+
+def grow_for(s: "State", status: int, need: int):
+    """Enlarge what a LIST_FULL / CAND_FULL / CROSS_FULL / WALL_FULL status ran out of (need: ip[9])."""
+    getattr(s, capacity_statuses()[status])(int(need))
+
+
+def kernel_args(s: "State", t, fp, ip, info) -> tuple:
+    """The arguments of kernels.advance, in its order (t: the material tables, physics.tables)."""
+    return (s.pos, s.vel, s.omg, s.frc, s.trq, s.rad, s.mass, s.invm, s.invI, s.mat, s.pid, s.own, s.xref,
+            s.wnum, s.wslot, s.wgrain, s.whist, s.fdw, s.tdw, s.acc, s.ovl, s.disp2, s.dv, s.dw,
+            s.nstart, s.nj, s.hist, s.trs, s.trk, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum,
+            s.cellid, s.cell_start, s.order, s.counts, s.tmp, s.itmp,
+            s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
+            s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
+            s.bold_hist, s.mark,
+            t.est, t.ktr, t.alph, t.kmu, t.estw, t.ktrw, t.alphw, t.kmuw, fp, ip, info)

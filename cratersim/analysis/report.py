@@ -56,6 +56,8 @@ from . import paper as _paper
 from . import scaling as _scaling
 from . import zmodel as _zmodel
 from .fileio import attr_float, attr_str, impact_params, need, open_checked
+from .page import default_page
+from .quantities import QUANTITIES, is_partial, run_quantities
 
 SUMMARY_FORMAT = "cratersim-analysis"
 RUN_FORMAT = "cratersim-run"
@@ -395,10 +397,6 @@ def _unique_labels(items):
             it["label"] = f"{base}_{n + 1}"
 
 
-def is_partial(run) -> bool:
-    return bool((run.get("status") or {}).get("partial"))
-
-
 def scaling_summary(runs) -> dict:
     """pi-scaling fit over the complete impact runs (when >= 2 distinct pi_2; partial runs are
     shown but not fitted: their radius is a lower bound) and the law comparison."""
@@ -428,40 +426,6 @@ def scaling_summary(runs) -> dict:
         "paper": dict(_scaling.PAPER_LAW),
         "experiments": [dict(l) for l in _scaling.EXPERIMENTAL_LAWS],
         "note": note,
-    }
-
-
-#: the quantities of the comparison table: key, name, unit scale, unit
-QUANTITIES = (
-    ("transient_radius", "transient crater radius", 1e2, "cm"),
-    ("t_transient", "time of the transient crater (after contact)", 1e3, "ms"),
-    ("t_max_depth", "time of maximum depth (after contact)", 1e3, "ms"),
-    ("max_depth", "maximum depth", 1e2, "cm"),
-    ("pi_R", "pi_R at the run's pi_2", 1.0, ""),
-    ("ejecta_slope", "ejecta slope d ln V(>v) / d ln v", 1.0, ""),
-    ("Z", "fitted Z", 1.0, ""),
-    ("centre_depth", "Z-model flow centre depth", 1e3, "mm"),
-    ("porosity", "porosity", 1e2, "%"),
-)
-
-
-def run_quantities(run) -> dict:
-    """The values of QUANTITIES for one run (None where not measured)."""
-    ej = run.get("ejecta") or {}
-    zm = run.get("zmodel") or {}
-    tr = (run.get("crater") or {}).get("transient") or {}
-    t_tr = tr.get("time_since_contact", tr.get("time"))
-    e = ej.get("e")
-    return {
-        "transient_radius": run.get("transient_radius"),
-        "t_transient": t_tr,
-        "t_max_depth": run.get("t_max_depth"),
-        "max_depth": run.get("max_depth"),
-        "pi_R": run.get("pi_R"),
-        "ejecta_slope": -e if e is not None else None,
-        "Z": zm.get("Z"),
-        "centre_depth": zm.get("depth"),
-        "porosity": run.get("porosity"),
     }
 
 
@@ -602,13 +566,6 @@ def _dedupe(items):
         where[rid] = len(out)
         out.append(it)
     return out
-
-
-def default_page(outdir) -> Path:
-    """The reproduction page of an output folder: ``OUTDIR.md`` beside it (docs/reproduction ->
-    docs/reproduction.md)."""
-    o = Path(os.path.abspath(os.fspath(outdir)))
-    return o.with_name(o.name + ".md")
 
 
 def analyse_files(paths, outdir, plots=True, page=True) -> dict:

@@ -4,6 +4,7 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import h5py
@@ -206,54 +207,63 @@ def save_state(g, sim):
     g.attrs["E_override"] = json.dumps(getattr(sim, "E_override", {}))
 
 
-def load_state(g, deck):
-    """Rebuild a Simulation from a /state group."""
+@dataclass
+class StateData:
+    """A /state group as read (read_state): the State, the kernel parameters and the clock as
+    saved, for Simulation.from_checkpoint to assemble."""
+    state: object  # state.State
+    fp: np.ndarray
+    ip: np.ndarray
+    tangent: bool
+    step: int
+    step0: int
+    t0: float
+    dt: float
+    skin: float
+    work_modulus: float
+    et_ref: tuple
+    E_override: dict
+
+
+def read_state(g) -> StateData:
+    """The state, kernel parameters and clock of a /state group (save_state's layout)."""
     try:
-        return _load_state(g, deck)
+        return _read_state(g)
     except KeyError as exc:
         raise FileFormatError(f"{g.file.filename}: incomplete state ({exc}); written by another "
                               f"cratersim version or truncated") from None
 
 
-def _load_state(g, deck):
-    from ..scene import material_names
-    from ..solver import Simulation, build_tables
+def _read_state(g) -> StateData:
+    from ..kernels import NFP, NIP
     from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
     E_override = json.loads(g.attrs.get("E_override", "{}"))
-    tables = build_tables(deck, material_names(deck), E_override)
     n, nb = int(g.attrs["n"]), int(g.attrs["nb"])
-    sim = Simulation.__new__(Simulation)
-    sim.deck = deck
-    sim.tables = tables
-    sim.E_override = E_override
-    sim.tangent = bool(g.attrs["tangent"])
-    sim.fp = g["fp"][...].copy()
-    sim.ip = g["ip"][...].copy()
-    if sim.ip.shape[0] < 11:
+    tangent = bool(g.attrs["tangent"])
+    fp = g["fp"][...].copy()
+    ip = g["ip"][...].copy()
+    if ip.shape[0] < 11:
         # written before the cells' slowest axis was chosen (ip[10], kernels.cell_axes): y, the
         # order its grains and lists are sorted in
-        sim.ip = np.concatenate([sim.ip, np.ones(11 - sim.ip.shape[0], np.int64)])
-    if sim.ip.shape[0] < 12:
+        ip = np.concatenate([ip, np.ones(11 - ip.shape[0], np.int64)])
+    if ip.shape[0] < 12:
         # written before the adaptive skin (ip[11] steps since the last build, fp[12] the
         # deck's skin): its skin stays as it was
-        sim.ip = np.concatenate([sim.ip, np.zeros(12 - sim.ip.shape[0], np.int64)])
-        sim.fp = np.concatenate([sim.fp, np.zeros(max(0, 13 - sim.fp.shape[0]))])
-    from .. import kernels as K
-    if sim.ip.shape[0] < K.NIP or sim.fp.shape[0] < K.NFP:
+        ip = np.concatenate([ip, np.zeros(12 - ip.shape[0], np.int64)])
+        fp = np.concatenate([fp, np.zeros(max(0, 13 - fp.shape[0]))])
+    if ip.shape[0] < NIP or fp.shape[0] < NFP:
         # written before the adaptive time step (ip[12], fp[13:19]): zeros, dt stays as it was
-        sim.ip = np.concatenate([sim.ip, np.zeros(max(0, K.NIP - sim.ip.shape[0]), np.int64)])
-        sim.fp = np.concatenate([sim.fp, np.zeros(max(0, K.NFP - sim.fp.shape[0]))])
-    sim.grid = tuple(int(x) for x in sim.ip[0:3])
-    sim.info = np.zeros(2)
+        ip = np.concatenate([ip, np.zeros(max(0, NIP - ip.shape[0]), np.int64)])
+        fp = np.concatenate([fp, np.zeros(max(0, NFP - fp.shape[0]))])
     npair = int(g["nj"].shape[0])
     ncand = int(g["bcand"].shape[0])
-    st = State(n, nb, sim.tangent, int(g.attrs["ncell"]), pair_cap=max(16, int(npair * 1.3) + 64),
+    st = State(n, nb, tangent, int(g.attrs["ncell"]), pair_cap=max(16, int(npair * 1.3) + 64),
                cand_cap=max(256, int(ncand * 1.5) + 64))
     for k in GRAIN_ARRAYS + STATE_EXTRA + BODY_ARRAYS:
         getattr(st, k)[...] = g[k][...]
     st.nstart[...] = g["nstart"][...]
     st.nj[:npair] = g["nj"][...]
-    if sim.tangent:
+    if tangent:
         st.hist[:npair] = g["hist"][...]
         st.bhist[:ncand] = g["bhist"][...]
     if "wall_grain" in g:
@@ -264,28 +274,19 @@ def _load_state(g, deck):
         st.wgrain[: wg.shape[0]] = wg
         st.wslot[:] = -1
         st.wslot[wg] = np.arange(wg.shape[0], dtype=np.int32)
-        if sim.tangent:
+        if tangent:
             st.whist[: wg.shape[0]] = g["wall_hist"][...]
     else:
         # a state written before wall slots (dense n x 6 x 3 history): slots for the grains that
         # hold one, and a list build at the next step to complete them
         st.set_wall_history(g["whist"][...])
-        sim.ip[8] = 1
+        ip[8] = 1
     st.bstart[...] = g["bstart"][...]
     st.bcand[:ncand] = g["bcand"][...]
-    # the threaded pair pass's cross slots, from the saved list (as a rebuild makes them)
-    while (need := K._cross_slots(st.nstart, st.nj, n, st.bsum, st.trs, st.xk, st.xr)) > st.cross_cap:
-        st.grow_cross(int(need))
-    sim.state = st
-    sim.step = int(g.attrs["step"])
-    sim.step0 = int(g.attrs["step0"])
-    sim.t0 = float(g.attrs["t0"])
-    sim.dt = float(g.attrs["dt"])
-    sim.skin_abs = float(g.attrs["skin"])
-    sim.work_modulus = float(g.attrs["work_modulus"])
-    sim.et_ref = tuple(float(x) for x in g.attrs["et_ref"])
-    sim.primed = True
-    return sim
+    st.fill_cross_slots()  # the threaded pair pass's, from the saved list (as a rebuild makes them)
+    return StateData(st, fp, ip, tangent, int(g.attrs["step"]), int(g.attrs["step0"]), float(g.attrs["t0"]),
+                     float(g.attrs["dt"]), float(g.attrs["skin"]), float(g.attrs["work_modulus"]),
+                     tuple(float(x) for x in g.attrs["et_ref"]), E_override)
 
 
 def write_checkpoint(path, sim, progress: dict, deck_text: str, stage: str, extra: dict | None = None):

@@ -36,8 +36,7 @@ from numba import njit
 from .. import kernels as K
 from ..errors import StabilityError
 from ..precompile import bound_advance, bound_kernel
-from ..solver import grow_for, kernel_args
-from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
+from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State, grow_for, kernel_args
 from .decomp import Decomposition
 
 _SHIFT = np.int64(1) << np.int64(31)
@@ -179,12 +178,21 @@ def _travel(disp2, vel, dt):
 # ---- the engine ----------------------------------------------------------------------------
 
 class Engine:
-    """One rank's part of a Simulation; the Simulation's own state is the gathered driver copy."""
+    """One rank's part of a Simulation, which it advances: the Simulation's own state is the
+    gathered driver copy.  A new driver state (sim.state assigned) is scattered anew at the
+    next advance."""
 
     def __init__(self, sim, comm):
         self.sim = sim
         self.c = comm
-        g = sim._state
+        self._driver = None  # the driver state scattered last (None: scatter at the next advance)
+
+    def _start(self):
+        """Take this rank's part of the driver state, with the Simulation's parameters."""
+        sim = self.sim
+        comm = self.c
+        g = sim.state
+        self._driver = g
         self.N = g.n
         self.nb = g.nb
         self.tangent = g.tangent
@@ -223,7 +231,7 @@ class Engine:
     # -- building the local state ----------------------------------------------------------
     def scatter(self):
         """Take this rank's grains and ghosts from the (replicated) driver state."""
-        g = self.sim._state
+        g = self.sim.state
         names = self._moving
         owner = self.dec.owner(g.pos)
         mine = np.flatnonzero(owner == self.rank)
@@ -316,6 +324,11 @@ class Engine:
             s.btrq[...] = tot[:, 3:]
 
     def advance(self, nsteps: int) -> int:
+        """As Simulation.advance, over the ranks; after it the driver state holds all grains."""
+        if not self.sim.primed:
+            self.sim.prime()
+        if self._driver is not self.sim.state:
+            self._start()
         # callers size their calls by wall time, which differs between ranks: take the largest
         # (each caller's request is bounded by the same simulated-time targets)
         nsteps = int(self.c.allreduce_max([float(nsteps)])[0])
@@ -369,7 +382,7 @@ class Engine:
         reports = self.c.allgather((status, pid, float(self.sim.info[1])))
         for r, (st_, pid_, val) in enumerate(reports):
             if st_ != 0:
-                self.sim._engine = None
+                self._driver = None  # the ranks' copies are dropped: scattered anew
                 self.sim.raise_guard(st_, pid_, val, where=f", rank {r}")
 
     # -- migration ------------------------------------------------------------------------
@@ -432,7 +445,7 @@ class Engine:
         t0 = _time.perf_counter()
         allm = self.c.allgather(mine)
         self.comm_time += _time.perf_counter() - t0
-        g = self.sim._state
+        g = self.sim.state
         cat = {k: np.concatenate([m["arrays"][k] for m in allm]) for k in names}
         count = cat["pid"].shape[0]
         uniq = np.unique(cat["pid"]).shape[0]

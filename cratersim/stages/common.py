@@ -11,6 +11,7 @@ import numpy as np
 
 from ..errors import Interrupted, StabilityError
 from ..io.files import write_checkpoint
+from ..parallel import stepper
 
 
 class Runner:
@@ -23,6 +24,7 @@ class Runner:
     def __init__(self, sim, out, progress: dict, deck_text: str, stage: str, ckpt_path: Path,
                  console, until: float | None = None, extra_counts=None):
         self.sim = sim
+        self.stepper = stepper(sim)  # sim, or under mpiexec the engine that distributes it
         self.out = out
         self.p = progress
         self.deck_text = deck_text
@@ -179,7 +181,7 @@ class Runner:
                 w0 = _time.perf_counter()
                 # (fewer steps where the adaptive time step changed dt: the next pass aims at
                 # the targets with the new dt)
-                done = sim.advance(nsteps)
+                done = self.stepper.advance(nsteps)
                 w = _time.perf_counter() - w0
                 self._tally(w)
                 p["steps_run"] += done

@@ -24,10 +24,12 @@ from pathlib import Path
 import numpy as np
 
 from ..bed import measure_bed
-from ..io.files import Output, load_state, save_state
+from ..io.files import Output, read_state, save_state
 from ..errors import StabilityError
-from ..scene import grain_radii, initial_positions, make_simulation, material_names
-from ..solver import build_tables, dot, time_step
+from ..physics.tables import build_tables, material_names
+from ..physics.timestep import time_step
+from ..scene import grain_radii, initial_positions, make_simulation
+from ..solver import Simulation, dot
 from ..parallel.comm import is_writer
 from .common import Runner
 
@@ -93,7 +95,7 @@ def run_deposit(deck, deck_text: str, out_path: Path, console, force=False, unti
 def resume_deposit(ck, deck, deck_text, ckpt_path, console, until=None):
     import json
     progress = json.loads(ck.attrs["progress"])
-    sim = load_state(ck["state"], deck)
+    sim = Simulation.from_checkpoint(read_state(ck["state"]), deck)
     ck.close()
     out_path = Path(progress["out_path"])
     out = Output(out_path, "bed", deck_text, sim.state.n, None, None, None, resume=progress["out_counts"])

@@ -22,10 +22,12 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DeckError
-from ..io.files import Output, load_state, open_cratersim, save_state
+from ..io.files import Output, open_cratersim, read_state, save_state
 from ..physics.contact import hertz_peak_overlap
-from ..scene import make_simulation, material_names
-from ..solver import adaptive_limits, build_tables, follows_flow, time_step
+from ..physics.tables import build_tables, material_names
+from ..physics.timestep import adaptive_limits, follows_flow, time_step
+from ..scene import make_simulation
+from ..solver import Simulation
 from ..parallel.comm import is_writer
 from .common import Runner
 
@@ -111,7 +113,7 @@ def refuse_impact(deck, ip):
 
 
 def _adaptive_limits(deck, ip, rmin):
-    """The adaptive step's limits (solver.adaptive_limits), its largest dt also held where the
+    """The adaptive step's limits (physics.timestep.adaptive_limits), its largest dt also held where the
     bed's weight keeps the dashpots of its loaded contacts stable ((eta_n / m*) dt at most
     deck.STATIC_DASHPOT_LIMIT, as refuse_static_load asks of the fixed step, which the step
     for U meets): the quiet late flow is where the bed is pressed."""
@@ -165,8 +167,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
             f"(real quartz 9.4e10 Pa), a lower projectile.velocity, or raise impact.max_overlap knowingly.")
     refuse_impact(deck, ip)
     with open_cratersim(deck.impact.bed, kinds=("bed",)) as f:
-        bed_sim = load_state(f["state"], deck)
-    bs = bed_sim.state
+        bs = read_state(f["state"]).state  # the bed's grains (the tables: plan_impact's)
     pr = deck.projectile
     L = deck.box.size
     cx, cy = 0.5 * L[0], 0.5 * L[1]
@@ -220,7 +221,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
 
 def resume_impact(ck, deck, deck_text, ckpt_path, console, until=None):
     progress = json.loads(ck.attrs["progress"])
-    sim = load_state(ck["state"], deck)
+    sim = Simulation.from_checkpoint(read_state(ck["state"]), deck)
     ex = ck["extra"]
     ej = {k: ex[k][...] for k in ("launch_time", "launch_pos", "launch_vel", "initial_pos")}
     esc = dict(flag=ex["escaped_flag"][...])

@@ -132,7 +132,7 @@ def oblique_collision(v: float, angle: float, e: float, mu: float, cap: str = "e
     tests/physics/test_slider_dt.py, oblique_tangential)."""
     from ..deck import validate
     from ..scene import make_simulation
-    from ..solver import time_step
+    from ..physics.timestep import time_step
     c = 10 * r
     deck = validate({"box": {"size": [2 * c] * 3},
                      "particles": {"radius": r, "count": 2, "material": "q"},
@@ -179,7 +179,7 @@ def binary_errors(safety: float) -> dict:
     from ..deck import validate
     from ..physics.contact import effective_modulus, hertz_contact_time, hertz_peak_force
     from ..scene import make_simulation
-    from ..solver import time_step
+    from ..physics.timestep import time_step
     out = {}
     for e in (1.0, 0.4):
         deck = validate({"box": {"size": [0.02, 0.02, 0.02]},

@@ -192,7 +192,7 @@ def test_deposit_steps_count_fall_ramp_and_final_settling(deck, tmp_path):
     assert plan_run(d2)["steps_ramp"] == 0
     if "final_settle_time" in Deposit.model_fields:  # after the ramp: at most that long at the real dt
         d3, _ = load_deck_any(deck, fall + ["deposit.final_settle_time=0"])
-        from cratersim.solver import time_step
+        from cratersim.physics.timestep import time_step
         pl = plan(d)  # the deposit's last ramp stage: the real modulus at the settled bed's speeds
         dt_real = time_step(d, pl["tables_real"], 0, float(pl["radii"].min()), max(d.deposit.settle_speed, 0.1)).dt
         assert pr["steps_ramp"] - plan_run(d3)["steps_ramp"] == math.ceil(d.deposit.final_settle_time / dt_real)

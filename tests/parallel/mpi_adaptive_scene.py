@@ -14,9 +14,11 @@ import mpi_scene  # noqa: E402  (sets the default threads)
 import numpy as np  # noqa: E402
 
 from cratersim.deck import validate  # noqa: E402
+from cratersim.parallel import stepper  # noqa: E402
 from cratersim.parallel.comm import world  # noqa: E402
 from cratersim.scene import grain_radii, make_simulation, place_grains  # noqa: E402
-from cratersim.solver import adaptive_limits, build_tables, time_step  # noqa: E402
+from cratersim.physics.tables import build_tables  # noqa: E402
+from cratersim.physics.timestep import adaptive_limits, time_step  # noqa: E402
 
 
 def main(nsteps, out):
@@ -34,9 +36,10 @@ def main(nsteps, out):
     sim.set_dt(time_step(deck, tables, 0, float(radii.min()), 6.0, body=body).dt)
     sim.set_adaptive(adaptive_limits(deck, tables, 0, float(radii.min()), body=body))
     seq = []
+    step = stepper(sim)  # as the stages advance it: an Engine under mpiexec
     while sim.step < nsteps:
         dt = sim.dt
-        sim.advance(min(nsteps // 4, nsteps - sim.step))
+        step.advance(min(nsteps // 4, nsteps - sim.step))
         if sim.dt != dt:
             seq.append((sim.step, sim.dt))
     e1 = sim.energies()

@@ -18,9 +18,11 @@ set_default_threads()
 import numpy as np  # noqa: E402
 
 from cratersim.deck import validate  # noqa: E402
+from cratersim.parallel import stepper
 from cratersim.parallel.comm import world
 from cratersim.scene import grain_radii, make_simulation, place_grains
-from cratersim.solver import build_tables, time_step
+from cratersim.physics.tables import build_tables
+from cratersim.physics.timestep import time_step
 
 DECK = dict(
     box=dict(size=[0.024, 0.016, 0.04]),
@@ -73,16 +75,17 @@ def main(scene, nsteps, out):
     lim = time_step(deck, tables, 0, float(radii.min()), 6.0)
     sim.set_dt(lim.dt * (40.0 if scene == "blowup" else 1.0))
     e0 = sim.energies()
+    step = stepper(sim)  # as the stages advance it: an Engine under mpiexec
     done = 0
     chunk = max(1, nsteps // 4)
     while done < nsteps:
         k = min(chunk, nsteps - done)
-        sim.advance(k)
+        step.advance(k)
         done += k
         if scene == "fail" and comm.rank == 1:
             raise RuntimeError("rank 1 fails on purpose")
     e1 = sim.energies()
-    eng = sim._engine
+    eng = step if step is not sim else None
     migrated = sum(comm.allgather(eng.migrated if eng else 0))
     if comm.rank == 0:
         s = sim.state

@@ -14,7 +14,7 @@ import pytest
 
 from cratersim import kernels as K
 from cratersim.physics.contact import effective_modulus, hertz_contact_time, rayleigh_time
-from cratersim.solver import adaptive_limits, follows_flow
+from cratersim.physics.timestep import adaptive_limits, follows_flow
 from physics_scenes import GLASS, make_deck, make_simulation, sphere_mass, walled_cloud
 
 R = 1e-3
@@ -170,14 +170,15 @@ def test_bitwise_the_same_on_one_and_two_threads_and_in_any_chunking():
 
 
 def test_restart_is_bitwise_and_keeps_dt_and_the_look_counter(tmp_path):
-    from cratersim.io.files import load_state, save_state
+    from cratersim.io.files import read_state, save_state
+    from cratersim.solver import Simulation
     sim = _adaptive(walled_cloud(7, 21))
     _run(sim, 301, 50)
     assert sim.ip[12] == 301 % K.DT_EVERY != 0
     with h5py.File(tmp_path / "s.h5", "w") as f:
         save_state(f.create_group("state"), sim)
     with h5py.File(tmp_path / "s.h5", "r") as f:
-        back = load_state(f["state"], sim.deck)
+        back = Simulation.from_checkpoint(read_state(f["state"]), sim.deck)
     assert back.dt == sim.dt and back.ip[12] == sim.ip[12] and np.array_equal(back.fp, sim.fp)
     assert back.time == sim.time
     s1 = _run(sim, 600, 600)
@@ -189,7 +190,8 @@ def test_restart_is_bitwise_and_keeps_dt_and_the_look_counter(tmp_path):
 
 
 def test_a_state_from_before_the_adaptive_step_loads_with_a_fixed_step(tmp_path):
-    from cratersim.io.files import load_state, save_state
+    from cratersim.io.files import read_state, save_state
+    from cratersim.solver import Simulation
     sim = walled_cloud(6, 7)
     sim.advance(50)
     with h5py.File(tmp_path / "s.h5", "w") as f:
@@ -200,7 +202,7 @@ def test_a_state_from_before_the_adaptive_step_loads_with_a_fixed_step(tmp_path)
         g["ip"] = ip[:12]                              # the layout written before ip[12], fp[13:]
         g["fp"] = fp[:13]
     with h5py.File(tmp_path / "s.h5", "r") as f:
-        back = load_state(f["state"], sim.deck)
+        back = Simulation.from_checkpoint(read_state(f["state"]), sim.deck)
     assert back.fp.shape[0] == K.NFP and back.ip.shape[0] == K.NIP and not back.adaptive
     assert back.advance(200) == 200 and back.dt == sim.dt
     sim.advance(200)

@@ -117,13 +117,14 @@ def test_adaptive_skin_is_bitwise_the_same_on_one_and_two_threads():
 
 def test_a_restart_keeps_the_skin_and_the_steps_since_the_last_build(tmp_path):
     import h5py
-    from cratersim.io.files import load_state, save_state
+    from cratersim.io.files import read_state, save_state
+    from cratersim.solver import Simulation
     sim = _lattice()
     sim.advance(K.SKIN_LONG + 150)  # one shrink behind it, 150 steps into the next list
     with h5py.File(tmp_path / "s.h5", "w") as fh:
         save_state(fh.create_group("state"), sim)
     with h5py.File(tmp_path / "s.h5", "r") as fh:
-        back = load_state(fh["state"], sim.deck)
+        back = Simulation.from_checkpoint(read_state(fh["state"]), sim.deck)
     assert back.fp[2] == sim.fp[2] and back.ip[11] == sim.ip[11] == 150
     for s in (sim, back):
         s.advance(100)  # the next shrink comes 50 steps in

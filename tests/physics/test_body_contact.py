@@ -17,7 +17,7 @@ import pytest
 from cratersim.deck import validate
 from cratersim.physics.contact import effective_modulus
 from cratersim.scene import make_simulation
-from cratersim.solver import build_tables
+from cratersim.physics.tables import build_tables
 from cratersim.verify import chung_ooi as C
 
 QUARTZ = dict(density=2650.0, youngs_modulus=9.4e10, poisson_ratio=0.17)

@@ -77,7 +77,7 @@ def test_head_on_collision_of_two_materials():
     constant lanes).  Peak overlap, force and contact time against Hertz theory with
     E* = 1 / ((1 - nu1^2) / E1 + (1 - nu2^2) / E2) and m* = m1 m2 / (m1 + m2); momentum."""
     from cratersim.deck import validate
-    from cratersim.solver import build_tables
+    from cratersim.physics.tables import build_tables
     deck = validate({
         "box": {"size": [0.1, 0.1, 0.1]},
         "particles": {"radius": R, "count": 2, "material": "glass"},

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from cratersim.solver import time_step
+from cratersim.physics.timestep import time_step
 from physics_scenes import GLASS, e_star, make_deck, make_simulation, sphere_mass
 
 R = 0.01
@@ -31,7 +31,7 @@ def _static():
 def _floor_grain(vx, wall_e=0.0, dt="auto", overlap=1.0):
     """A glass sphere on the floor at `overlap` times its static Hertz overlap, moving at vx.
 
-    dt "auto": the solver's own time step for closing speeds up to V0 (solver.time_step);
+    dt "auto": the solver's own time step for closing speeds up to V0 (physics.timestep.time_step);
     a number: that fraction of the normal oscillation period on the floor.
     """
     m, K, d_static, period = _static()

@@ -113,7 +113,7 @@ def test_one_material_path_equals_the_general_one():
     its grains split between two materials of the same constants takes the general path and
     must end bitwise in the same state."""
     from cratersim.scene import make_simulation
-    from cratersim.solver import build_tables
+    from cratersim.physics.tables import build_tables
     from physics_scenes import cloud, make_deck, GLASS
     out = []
     for split in (False, True):

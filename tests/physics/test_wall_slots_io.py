@@ -13,14 +13,15 @@ def _scene():
 
 
 def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path):
-    from cratersim.io.files import load_state, save_state
+    from cratersim.io.files import read_state, save_state
+    from cratersim.solver import Simulation
     sim = _scene()
     dense = sim.state.wall_history()
     assert np.count_nonzero(dense) > 0                 # walls carry tangential springs
     with h5py.File(tmp_path / "s.h5", "w") as f:
         save_state(f.create_group("state"), sim)
     with h5py.File(tmp_path / "s.h5", "r") as f:
-        back = load_state(f["state"], sim.deck)
+        back = Simulation.from_checkpoint(read_state(f["state"]), sim.deck)
     nw = int(sim.state.wnum[0])
     assert int(back.state.wnum[0]) == nw
     assert np.array_equal(back.state.wgrain[:nw], sim.state.wgrain[:nw])
@@ -33,7 +34,8 @@ def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path):
 
 
 def test_a_dense_wall_history_from_before_slots_still_loads(tmp_path):
-    from cratersim.io.files import load_state, save_state
+    from cratersim.io.files import read_state, save_state
+    from cratersim.solver import Simulation
     sim = _scene()
     dense = sim.state.wall_history()
     with h5py.File(tmp_path / "s.h5", "w") as f:
@@ -42,7 +44,7 @@ def test_a_dense_wall_history_from_before_slots_still_loads(tmp_path):
         del g["wall_grain"], g["wall_hist"]
         g["whist"] = dense                             # the layout written before wall slots
     with h5py.File(tmp_path / "s.h5", "r") as f:
-        back = load_state(f["state"], sim.deck)
+        back = Simulation.from_checkpoint(read_state(f["state"]), sim.deck)
     assert np.array_equal(back.state.wall_history(), dense)
     assert back.ip[8] == 1                             # the next step builds the lists (and slots)
     sim.advance(150)
@@ -57,7 +59,8 @@ def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bi
     """States written before the list build chose the cells' slowest axis (an ip of 10 entries)
     were sorted with y slowest: they load with ip[10] = 1 and go on exactly as the run that
     wrote them; a column along z switches to z at its next list build."""
-    from cratersim.io.files import load_state, save_state
+    from cratersim.io.files import read_state, save_state
+    from cratersim.solver import Simulation
     from physics_scenes import walled_column
     sim = _scene()
     sim.fp[12] = 0.0                                   # as then: a fixed skin
@@ -70,7 +73,7 @@ def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bi
         g["ip"] = ip[:10]                              # the layout written before ip[10]
         g["fp"] = fp[:12]
     with h5py.File(tmp_path / "s.h5", "r") as f:
-        back = load_state(f["state"], sim.deck)
+        back = Simulation.from_checkpoint(read_state(f["state"]), sim.deck)
     assert back.ip.shape[0] == 13 and int(back.ip[10]) == 1  # (ip[11], ip[12]: the adaptive skin and step)
     sim.advance(150)
     back.advance(150)
@@ -85,7 +88,7 @@ def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bi
         del g["ip"]
         g["ip"] = ip[:10]
     with h5py.File(tmp_path / "c.h5", "r") as f:
-        back = load_state(f["state"], col.deck)
+        back = Simulation.from_checkpoint(read_state(f["state"]), col.deck)
     assert int(back.ip[10]) == 1
     back.advance(1)                                    # the first step builds the lists
     assert int(back.ip[10]) == 2

@@ -5,7 +5,7 @@ sources (the budget closes), nothing is non-finite, every step's overlaps stay w
 guard.max_overlap -- or is refused before it starts (exit 2) with a message that names the key,
 says why and what to change.  A time step set by hand above the stable limit is stopped by the
 guard (exit 3).  Each case is a few hundred steps of a small scene: contact scenes built directly
-(make_simulation, dt from solver.time_step at the scene's closing speed, as the stages choose it),
+(make_simulation, dt from physics.timestep.time_step at the scene's closing speed, as the stages choose it),
 short deposits, and impacts into a 200-grain bed deposited once per module.  The CLI runs
 in-process (typer's CliRunner: the same commands, error handling and exit statuses); two cases
 also run as real processes.  `pytest -s` prints the numbers the man page quotes.
@@ -29,7 +29,8 @@ from cratersim.cli import app
 from cratersim.deck import load_deck_any, validate
 from cratersim.errors import DeckError
 from cratersim.scene import grain_radii, make_simulation, material_names, place_grains
-from cratersim.solver import build_tables, time_step
+from cratersim.physics.tables import build_tables
+from cratersim.physics.timestep import time_step
 from cratersim.stages.impact import plan_impact
 
 RUNNER = CliRunner()
@@ -214,7 +215,7 @@ def drop_scene(deck, v):
     * a grain resting on the floor with its centre exactly on a cell boundary (x and y), and a
       grain dropped at v onto it;
     * a grain sliding at v on the floor into the side wall x = L.
-    dt is the automatic step for closing speed v (solver.time_step, as the stages choose it).
+    dt is the automatic step for closing speed v (physics.timestep.time_step, as the stages choose it).
     """
     r = deck.particles.radius
     tables = build_tables(deck, material_names(deck))
