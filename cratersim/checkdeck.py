@@ -91,7 +91,10 @@ def plan_run(deck) -> dict:
     lim = ip["limits"]
     rows += [("stage", "impact"), ("bed", deck.impact.bed), ("grains", f"{ip['n']}"),
              ("projectile", f"a = {deck.projectile.radius:g} m, m = {ip['m_p']:.4g} kg, U = "
-                            f"{deck.projectile.velocity:g} m/s, angle {deck.projectile.angle:g} deg"),
+                            f"{ip['speed']:g} m/s, angle {ip['fall']['angle']:g} deg"),
+             *([("drop (projectile.height)", f"{deck.projectile.height:g} m from {deck.projectile.velocity:g} m/s: "
+                                             f"at the surface after {ip['fall']['time']:.4g} s")]
+               if deck.projectile.height is not None else []),
              ("pi_2 = 3.22 g a / U^2", f"{ip['pi2']:.4g}"),
              ("Rayleigh time", f"{lim.rayleigh:.4g} s"),
              ("Hertz contact time at U (grain-projectile)", f"{lim.hertz:.4g} s"),

@@ -237,6 +237,9 @@ class Projectile(_M):
     velocity: float = Field(300.0, gt=0, description="impact speed U (m/s)")
     angle: float = Field(0.0, ge=0, lt=90, description="impact angle from the vertical (degrees)")
     gap: float = Field(0.1, ge=0, description="start gap between projectile and surface, in grain radii (-)")
+    height: Optional[float] = Field(None, ge=0, description="a drop: start height of the lowest point above the "
+                                                            "surface (m), falling under gravity.g from velocity; "
+                                                            "none: the start gap above the surface at velocity")
 
 
 class Impact(_M):

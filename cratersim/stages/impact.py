@@ -2,7 +2,9 @@
 
 The bed file is read, never modified.  The projectile starts with its lowest point
 projectile.gap grain radii above the highest grain within a projectile radius of the impact
-axis (box centre), moving at U at projectile.angle from the vertical (in the x-z plane).
+axis (box centre), moving at U at projectile.angle from the vertical (in the x-z plane); or,
+dropped (projectile.height), its lowest point that far above it, falling under gravity from
+projectile.velocity (projectile_fall: U is then the speed it reaches the surface at).
 
 Ejecta (docs/model.md sec. 4): a grain is ejected the first time it rises wholly above the
 pre-impact surface level h (the bed's surface_height), i.e. its centre crosses h + r moving
@@ -53,12 +55,65 @@ def plan_impact(deck):
     m_p = 4.0 / 3.0 * math.pi * pr.radius ** 3 * tables.rho[pm]
     rmin = float(rad.min())
     rg = float(np.mean(rad))
-    lim = time_step(deck, tables, 0, rmin, pr.velocity, body=(pr.radius, m_p, pm))
+    fall = projectile_fall(pr, deck.gravity.g)
+    U = fall["speed"]  # at contact: projectile.velocity, or what a drop reaches
+    lim = time_step(deck, tables, 0, rmin, U, body=(pr.radius, m_p, pm))
     mg = 4.0 / 3.0 * math.pi * rg ** 3 * tables.rho[0]
-    d = hertz_peak_overlap(mg * m_p / (mg + m_p), rg * pr.radius / (rg + pr.radius), tables.est[0, pm], pr.velocity)
-    pi2 = 3.22 * deck.gravity.g * pr.radius / pr.velocity ** 2
+    d = hertz_peak_overlap(mg * m_p / (mg + m_p), rg * pr.radius / (rg + pr.radius), tables.est[0, pm], U)
+    pi2 = 3.22 * deck.gravity.g * pr.radius / U ** 2
     return dict(n=n, bed=b, tables=tables, m_p=m_p, pm=pm, limits=lim, overlap_ratio=d / rg, pi2=pi2,
-                grain_radius=rg)
+                grain_radius=rg, fall=fall, speed=U)
+
+
+def projectile_fall(pr, g: float) -> dict:
+    """A dropped projectile's flight (projectile.height h, from projectile.velocity U0 at
+    projectile.angle theta, under g): its vertical speed at the surface w = sqrt((U0 cos theta)^2
+    + 2 g h), reached after t = 2 h / (w + U0 cos theta) (uniform acceleration), its sideways
+    travel U0 sin theta t, and its speed and angle there.  No height: U0 and theta at once."""
+    if pr.height is None:
+        return dict(time=0.0, speed=pr.velocity, angle=pr.angle, travel=0.0, height=0.0)
+    th = math.radians(pr.angle)
+    u, w0 = pr.velocity * math.sin(th), pr.velocity * math.cos(th)
+    w = math.sqrt(w0 * w0 + 2.0 * g * pr.height)
+    t = 2.0 * pr.height / (w + w0)
+    return dict(time=t, speed=math.hypot(u, w), angle=math.degrees(math.atan2(u, w)), travel=u * t,
+                height=pr.height)
+
+
+def drop_aim(pr, g: float, cx: float) -> float:
+    """Where a dropped projectile's centre is (x) when it reaches the surface: cx - a sin(theta_c),
+    theta_c the angle of its velocity there, where the gap start (gap 0) puts it."""
+    return cx - pr.radius * math.sin(math.radians(projectile_fall(pr, g)["angle"]))
+
+
+def touch_level(pos, rad, a: float, x: float, y: float, default: float) -> float:
+    """The height of the lowest point of a sphere of radius a centred above (x, y) when, lowered
+    vertically, it first touches a grain (default where no grain lies under it): the surface a
+    drop falls projectile.height onto."""
+    rho2 = (pos[:, 0] - x) ** 2 + (pos[:, 1] - y) ** 2
+    reach2 = (a + rad) ** 2
+    under = rho2 < reach2
+    if not np.any(under):
+        return default
+    return float(np.max(pos[under, 2] + np.sqrt(reach2[under] - rho2[under]))) - a
+
+
+def projectile_start(pr, top: float, cx: float, cy: float, grain_radius: float, g: float):
+    """The projectile's start (position, velocity) over a surface at z = top: its lowest point
+    projectile.gap grain radii above it (top: the highest grain top within a projectile radius
+    of the impact axis (cx, cy)), moving at U along the impact direction; or, with
+    projectile.height, that far above it (top: touch_level under drop_aim), moving at
+    projectile.velocity, aimed so that its free fall brings the centre to drop_aim."""
+    th = math.radians(pr.angle)
+    direc = np.array([math.sin(th), 0.0, -math.cos(th)])
+    if pr.height is None:
+        gap = pr.gap * grain_radius
+        start = np.array([cx, cy, top]) - direc * (pr.radius + gap)
+        start[2] = max(start[2], top + pr.radius + gap)
+    else:
+        x = drop_aim(pr, g, cx) - projectile_fall(pr, g)["travel"]
+        start = np.array([x, cy, top + pr.radius + pr.height])
+    return start, pr.velocity * direc
 
 
 def refuse_impact(deck, ip):
@@ -80,7 +135,16 @@ def refuse_impact(deck, ip):
             f"missing floor (bed and projectile falling together, the pre-impact surface level of the "
             f"ejecta and crater records moving away). Keep the walls, or set gravity.g = 0 in the impact deck.")
     rg = ip["grain_radius"]
-    if deck.walls.enabled:
+    if deck.walls.enabled and pr.height is not None:
+        cx, cy = 0.5 * L[0], 0.5 * L[1]
+        x0 = projectile_start(pr, 0.0, cx, cy, rg, deck.gravity.g)[0][0]
+        if min(x0 - pr.radius, cy - pr.radius) < 0.0:
+            raise DeckError(
+                f"projectile.height = {pr.height:g} m at projectile.angle = {pr.angle:g} deg: the dropped "
+                f"projectile travels {ip['fall']['travel']:.3g} m sideways in its fall, so it would start at "
+                f"x = {x0:.4g} m, its radius {pr.radius:g} m across a side wall of the box {list(L)} m (the walls "
+                f"act on grains only). Lower projectile.height or projectile.angle, or use a wider box.")
+    elif deck.walls.enabled:
         th = math.radians(pr.angle)
         gap = pr.gap * rg
         cx, cy = 0.5 * L[0], 0.5 * L[1]
@@ -98,7 +162,7 @@ def refuse_impact(deck, ip):
     if deck.time.dt != "auto":
         _, _, rad = _bed_info(deck.impact.bed)
         rmin = float(rad.min())
-        step = pr.velocity * float(deck.time.dt)
+        step = ip["speed"] * float(deck.time.dt)
         lm = ip["limits"]
         auto = lm.safety * min(lm.rayleigh, lm.hertz / 5.0)
         lim = deck.guard.max_overlap
@@ -108,7 +172,7 @@ def refuse_impact(deck, ip):
                 f"{step / rmin:.3g} of the smallest grain radius, more than guard.max_overlap = {lim:g} of it: a "
                 f"contact could begin and end between two steps, or the projectile pass through grains (even "
                 f"the whole bed) without touching them, unseen by the overlap guard. Set time.dt <= "
-                f"{_floor2(lim * rmin / pr.velocity):.2g} s (the automatic step would be {auto:.3g} s), "
+                f"{_floor2(lim * rmin / ip['speed']):.2g} s (the automatic step would be {auto:.3g} s), "
                 f"or time.dt = \"auto\".")
 
 
@@ -161,7 +225,7 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     if ip["overlap_ratio"] > deck.impact.max_overlap:
         raise DeckError(
             f"impact: the expected peak overlap of the projectile with a grain is {ip['overlap_ratio']:.2f} of a "
-            f"grain radius at U = {deck.projectile.velocity:g} m/s, above impact.max_overlap = "
+            f"grain radius at U = {ip['speed']:g} m/s, above impact.max_overlap = "
             f"{deck.impact.max_overlap:g}: the grains are too soft for this speed (E = "
             f"{deck.materials[deck.particles.material].youngs_modulus:.3g} Pa). Use a stiffer material "
             f"(real quartz 9.4e10 Pa), a lower projectile.velocity, or raise impact.max_overlap knowingly.")
@@ -175,12 +239,10 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     rxy = np.hypot(bs.pos[:, 0] - cx, bs.pos[:, 1] - cy)
     near = rxy < pr.radius + bs.rad
     top = float(np.max(bs.pos[near, 2] + bs.rad[near])) if np.any(near) else surf
-    th = math.radians(pr.angle)
-    direc = np.array([math.sin(th), 0.0, -math.cos(th)])
-    gap = pr.gap * ip["grain_radius"]
-    start = np.array([cx, cy, top]) - direc * (pr.radius + gap)
-    start[2] = max(start[2], top + pr.radius + gap)
-    body = dict(pos=start, vel=pr.velocity * direc, radius=pr.radius, material=ip["pm"])
+    if pr.height is not None:  # a drop falls its height onto the grains it first touches
+        top = touch_level(bs.pos, bs.rad, pr.radius, drop_aim(pr, deck.gravity.g, cx), cy, top)
+    start, v0 = projectile_start(pr, top, cx, cy, ip["grain_radius"], deck.gravity.g)
+    body = dict(pos=start, vel=v0, radius=pr.radius, material=ip["pm"])
     grid_top = max(L[2], top + 4 * ip["grain_radius"])
     sim = make_simulation(deck, bs.pos, bs.rad, vel=bs.vel, omg=bs.omg, mat=bs.mat, ids=bs.pid,
                           tables=ip["tables"], bodies=[body], grid_top=grid_top)
@@ -203,18 +265,24 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     names = material_names(deck)
     out = Output(out_path, "impact", deck_text, n, sim.by_id("rad"), sim.by_id("mat"), names, force=force)
     rho_t = float(ip["bed"].get("bulk_density", np.nan))
-    out.attrs("impact", velocity=pr.velocity, angle=pr.angle, radius=pr.radius, mass=ip["m_p"],
+    fall = ip["fall"]
+    out.attrs("impact", velocity=ip["speed"], angle=fall["angle"], radius=pr.radius, mass=ip["m_p"],
               density=float(ip["tables"].rho[ip["pm"]]), material=pr.material, g=deck.gravity.g,
               surface_height=surf, impact_point=np.array([cx, cy]), bulk_density=rho_t,
               grain_radius=ip["grain_radius"], bed_file=str(deck.impact.bed), t_contact=np.nan,
               pi2=ip["pi2"], dt=sim.dt)
+    if pr.height is not None:  # a drop: velocity and angle above are those at the surface
+        out.attrs("impact", drop_height=pr.height, start_velocity=pr.velocity, start_angle=pr.angle,
+                  fall_time=fall["time"], surface_top=top)
     out.attrs("bed", **{k: v for k, v in ip["bed"].items()})
     ej = dict(launch_time=np.full(n, np.nan), launch_pos=np.full((n, 3), np.nan),
               launch_vel=np.full((n, 3), np.nan), initial_pos=sim.by_id("pos"))
     esc = dict(flag=np.zeros(n, np.int8))
     progress = dict(t_contact=None, wall_start=_time.time(), surface_level=surf)
     follow = ", then following the flow (time.adaptive)" if sim.adaptive else ""
-    console.print(f"impact: {n} grains, projectile a = {pr.radius:g} m at {pr.velocity:g} m/s, "
+    drop = (f" (dropped from {pr.height:g} m at {pr.velocity:g} m/s: at the surface after {fall['time']:.4g} s)"
+            if pr.height is not None else "")
+    console.print(f"impact: {n} grains, projectile a = {pr.radius:g} m at {ip['speed']:g} m/s{drop}, "
                   f"dt = {sim.dt:.3g} s ({ip['limits'].limit}{follow}), pi_2 = {ip['pi2']:.3g}")
     return _continue(sim, out, progress, deck, deck_text, Path(out_path), console, until, ej, esc)
 
@@ -243,7 +311,8 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
     walls = deck.walls.enabled
     s = sim.state
     rg = float(np.mean(s.rad))
-    interval = max(sim.dt, 0.1 * rg / deck.projectile.velocity)
+    U = projectile_fall(deck.projectile, deck.gravity.g)["speed"]  # at contact
+    interval = max(sim.dt, 0.1 * rg / U)
 
     def ejecta(r):
         pos = s.pos
@@ -307,7 +376,7 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
     out.attrs("impact", t_contact=np.nan if tc is None else tc)
     e = out.f["energy"]
     tot = e["total"][...]
-    ke0 = 0.5 * float(s.bmass[0]) * deck.projectile.velocity ** 2
+    ke0 = 0.5 * float(s.bmass[0]) * U ** 2
     err = float((tot[-1] - tot[0]) / ke0) if len(tot) else float("nan")
     g2 = out.f.require_group("state")
     save_state(g2, sim)
