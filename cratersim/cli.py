@@ -141,6 +141,58 @@ def impact(deck: Path = typer.Argument(..., help="impact deck (TOML) naming a be
     run_guarded(go)
 
 
+@app.command("import")
+def import_(file: Path = typer.Argument(..., help="LAMMPS/LIGGGHTS data or dump file, or a text file, one grain a line"),
+            output: Path = typer.Option(Path("bed.h5"), "--output", "-o", help="bed file to write"),
+            format_: Optional[str] = typer.Option(None, "--format", help="lammps-data | lammps-dump | liggghts-dump "
+                                                                         "| text (default: guessed from the file)"),
+            deck: Optional[Path] = typer.Option(None, "--deck", help="deck giving materials, contact law, walls, "
+                                                                     "gravity, guard (default: the built-in small bed deck)"),
+            set_: List[str] = typer.Option([], "--set", help=SET_HELP),
+            columns: Optional[str] = typer.Option(None, "--columns", help="text: the column names, e.g. radius,x,y,z "
+                                                                          "(default: the file's header line)"),
+            skip: int = typer.Option(0, "--skip", help="text: lines to skip at the top"),
+            scale: float = typer.Option(1.0, "--scale", help="multiply lengths and speeds by this (1e-3: mm to m)"),
+            types: Optional[str] = typer.Option(None, "--types", help="materials of the file's types, e.g. "
+                                                                      "1=quartz,2=quartz or '*=quartz' "
+                                                                      "(default: the deck's particles.material)"),
+            box: Optional[str] = typer.Option(None, "--box", help="file | deck: whose box (default: the file's "
+                                                                  "when it has one)"),
+            shift_floor: bool = typer.Option(False, "--shift-floor", help="move the grains so that the lowest "
+                                                                          "touches z = 0"),
+            relax: bool = typer.Option(False, "--relax", help="settle the grains under the deck's gravity (the "
+                                                              "deposit's criterion) before writing"),
+            force: bool = typer.Option(False, "--force", help="overwrite an existing output"),
+            threads: Optional[int] = typer.Option(None, "--threads", help="numba threads (default: all cores)"),
+            quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress, no tables")):
+    """Read grains from another code's file into a bed file that `cratersim impact` takes."""
+    con = _setup(threads, quiet)
+
+    def go():
+        from .stages.importbed import run_import
+        run_import(file, output, con, fmt=format_, deck_path=deck, sets=set_, columns=columns, skip=skip,
+                   scale=scale, types=types, box_from=box, shift_floor=shift_floor, relax=relax, force=force)
+    run_guarded(go)
+
+
+@app.command()
+def export(file: Path = typer.Argument(..., help="bed or impact output file"),
+           output: Path = typer.Option(..., "--output", "-o", help="file to write"),
+           format_: str = typer.Option("lammps-data", "--format", help="lammps-data | text"),
+           time: Optional[float] = typer.Option(None, "--time", help="the snapshot nearest this time (s) "
+                                                                     "(default: the final state)"),
+           force: bool = typer.Option(False, "--force", help="overwrite an existing output"),
+           quiet: bool = typer.Option(False, "--quiet", "-q", help="print only errors")):
+    """Write a bed's or run's grains as a LAMMPS/LIGGGHTS data file or text."""
+    con = _setup(None, quiet)
+
+    def go():
+        from .io.foreign import export as do
+        r = do(file, output, format_, time=time, force=force)
+        con.print(f"export: {r['n']} grains, {r['what']} at t = {r['time']:.6g} s, written to {output}")
+    run_guarded(go)
+
+
 @app.command()
 def restart(checkpoint: Path = typer.Argument(..., help="checkpoint file (OUTPUT.ckpt)"),
             until: Optional[float] = typer.Option(None, "--until", help="stop again at this simulated time (s)"),

@@ -13,6 +13,8 @@ Output files (bed and impact):
     /bed          attrs: surface_height, porosity, bulk_density, contacts_per_grain,
                   region (x0,x1,y0,y1,z0,z1), settled, settle_time, youngs_modulus_fall
     /deposit      stages table: youngs_modulus, dt, time, surface_height, contacts_per_grain, max_speed
+    imported beds (`cratersim import`): /bed method = "import", source_file, source_format, relaxed;
+                  /grains source_id, source_type (N,) int64: each grain's id and type in that file
 Impact output only:
     /impact       attrs: velocity U, angle (deg), radius a, mass m_p, density, material, g,
                   surface_height (pre-impact surface z), impact_point (x, y), bulk_density rho_t,

@@ -198,7 +198,8 @@ def test_every_command_and_long_option_is_in_the_page():
     text = plain(MAN1.read_text())
     group = typer.main.get_command(cratersim.cli.app)
     commands = group.commands
-    assert set(commands) == {"check", "deposit", "impact", "restart", "analyse", "demo", "verify"}
+    assert set(commands) == {"check", "deposit", "impact", "restart", "analyse", "demo", "verify",
+                             "import", "export"}
     missing = []
     for name, cmd in commands.items():
         if not re.search(rf"^\.SS {re.escape(name)}\b", text, re.M):
