@@ -56,7 +56,12 @@ def plan_run(deck) -> dict:
         pl = plan(deck)
         n = pl["n"]
         lf, lr = pl["limits_fall"], pl["limits_real"]
-        rows += [("stage", "deposit"), ("grains", f"{n}"),
+        rows += [("stage", "deposit"), ("grains", f"{n}")]
+        if deck.particles.distribution != "uniform":
+            r = pl["radii"]
+            rows += [("grain radii", f"{r.min():.3g} .. {r.max():.3g} m, size ratio {r.max() / r.min():.3g} "
+                                     f"(particles.distribution = \"{deck.particles.distribution}\")")]
+        rows += [
                  ("largest expected closing speed",
                   f"{lf.v_max:.3g} m/s (free fall from {pl['fall_top']:.3g} m)" if deck.deposit.method == "fall"
                   else f"{lf.v_max:.3g} m/s (a stacked bed settling: bounded by a fall of one radius)"),
