@@ -57,7 +57,7 @@ JIT = dict(cache=True, fastmath=False, error_model="numpy")
 # They keep IEEE NaN/inf semantics (no "nnan"/"ninf"), so the stability guard still sees a
 # blow-up, and no reassociation, so every sum keeps its order.  The one place where the
 # one-thread and the threaded paths of the pair pass could fuse differently is guarded there;
-# tests/physics/test_threads.py checks that results stay bitwise independent of the threads.
+# tests/kernels/test_threads.py checks that results stay bitwise independent of the threads.
 JITF = dict(JIT, fastmath={"contract", "arcp"})
 
 # Numba prefers TBB when libtbb is installed (Debian pulls it in with LIGGGHTS or VTK); on

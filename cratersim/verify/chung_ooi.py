@@ -60,7 +60,7 @@ What the benchmarks show about this model (cratersim.kernels._contact):
   limit), which is the 0.35 % offset of tests 6-8 against the kappa theory.  With
   contact.friction_cap = "normal" (mu times the total normal force, LIGGGHTS' and LAMMPS'
   limit; plane_impact / pair_impact / plane_spin / pair_spin take cap=) kappa = 1: tests 6 and 7
-  then meet the plain rigid-body theory within 0.3 % (tests/verification/test_chung_ooi.py).
+  then meet the plain rigid-body theory within 0.3 % (tests/verify/test_chung_ooi.py).
 * Slip is decided on the spring's force alone (the paper's rule); the spring + dashpot force
   of a sticking contact is cut to the limit along itself, so Coulomb bounds the whole force.
 * No tangential dashpot while sliding: the gross-sliding results carry no trace of the

@@ -10,7 +10,7 @@ import sys
 
 import pytest
 
-from _decks import TINY_BED
+from helpers.decks import TINY_BED
 
 EXE = [sys.executable, "-m", "cratersim.cli"]
 FIELDS = {"stage", "grains", "dt", "adaptive", "steps", "particle_steps", "predicted_s", "rate", "rate_source"}

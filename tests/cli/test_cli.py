@@ -10,6 +10,8 @@ import h5py
 import numpy as np
 import pytest
 
+from helpers.decks import BAD_DECK_BASE as BASE
+
 ROOT = Path(__file__).resolve().parents[2]
 EXE = [sys.executable, "-m", "cratersim.cli"]
 
@@ -50,20 +52,6 @@ BAD = {
     "bad damping model": ("[contact]\ndamping='viscous'\n", "contact.damping"),
     "not toml": ("[box\n", "not valid TOML"),
 }
-
-BASE = """
-[box]
-size = [0.02, 0.02, 0.05]
-[particles]
-radius = 1.0e-3
-count = 100
-material = "quartz"
-[materials.quartz]
-density = 2650.0
-youngs_modulus = 1.0e9
-poisson_ratio = 0.17
-"""
-
 
 def _merge(base, patch):
     import tomllib

@@ -10,9 +10,9 @@ import pytest
 HERE = Path(__file__).resolve().parent
 SCRIPT = f"""
 import sys
-sys.path.insert(0, {str(HERE.parent / 'physics')!r})
+sys.path.insert(0, {str(HERE.parent)!r})  # tests/: a subprocess, outside pytest's path
 import numpy as np
-from physics_scenes import make_deck, make_simulation, cloud
+from helpers.scenes import make_deck, make_simulation, cloud
 from cratersim import kernels as K, precompile
 cold = precompile._cold()
 pos, rad, vel, omg = cloud(3, 1e-3, 0.1, 0.97, 0.2, 3, centre=(0.005, 0.005, 0.005))
@@ -72,8 +72,7 @@ def test_time_loop_compiles_without_numbas_experimental_notice(tmp_path):
     import pickle
 
     import numpy as np
-    sys.path.insert(0, str(HERE.parent / "physics"))
-    from physics_scenes import make_deck, make_simulation, cloud
+    from helpers.scenes import make_deck, make_simulation, cloud
     from cratersim import precompile
     pos, rad, vel, omg = cloud(2, 1e-3, 0.1, 0.97, 0.2, 3, centre=(0.005, 0.005, 0.005))
     deck = make_deck(radius=1e-3, count=len(rad), box=(0.01, 0.01, 0.02), restitution=0.5, friction=0.5,

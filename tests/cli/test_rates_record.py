@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from _decks import TINY_BED
+from helpers.decks import TINY_BED
 
 
 @pytest.fixture

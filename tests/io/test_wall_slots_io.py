@@ -3,7 +3,7 @@ a state written before slots existed (a dense n x 6 x 3 wall history) still load
 import h5py
 import numpy as np
 
-from physics_scenes import walled_cloud
+from helpers.scenes import walled_cloud
 
 
 def _scene():
@@ -61,7 +61,7 @@ def test_a_state_from_before_the_slowest_axis_loads_as_y_slowest_and_restarts_bi
     wrote them; a column along z switches to z at its next list build."""
     from cratersim.io.files import read_state, save_state
     from cratersim.solver import Simulation
-    from physics_scenes import walled_column
+    from helpers.scenes import walled_column
     sim = _scene()
     sim.fp[12] = 0.0                                   # as then: a fixed skin
     assert int(sim.ip[10]) == 1                        # a cube: y stays

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from cratersim import kernels as K
-from physics_scenes import GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation, sphere_mass
+from helpers.scenes import GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation, sphere_mass
 
 R = 1e-3
 N_SIDE = 5

@@ -6,7 +6,7 @@ positions being those of the last rebuild (state.xref); each pair exactly once.
 import numpy as np
 import pytest
 
-from physics_scenes import make_deck, make_simulation, walled_column
+from helpers.scenes import make_deck, make_simulation, walled_column
 
 N = 500
 R = 1e-3

@@ -4,7 +4,7 @@ import numba
 import numpy as np
 import pytest
 
-from physics_scenes import walled_cloud, walled_column
+from helpers.scenes import walled_cloud, walled_column
 
 
 def _run(threads, nsteps=300):
@@ -114,7 +114,7 @@ def test_one_material_path_equals_the_general_one():
     must end bitwise in the same state."""
     from cratersim.scene import make_simulation
     from cratersim.physics.tables import build_tables
-    from physics_scenes import cloud, make_deck, GLASS
+    from helpers.scenes import cloud, make_deck, GLASS
     out = []
     for split in (False, True):
         pos, rad, vel, omg = cloud(6, 1e-3, 0.2, 0.86, 0.5, 5, centre=(0.01, 0.01, 0.01))

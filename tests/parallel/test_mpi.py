@@ -14,6 +14,8 @@ import h5py
 import numpy as np
 import pytest
 
+from helpers.decks import MPI_BED as DECK
+
 HERE = Path(__file__).parent
 SCENE = HERE / "mpi_scene.py"
 BIN = Path(sys.executable).parent
@@ -108,30 +110,6 @@ def test_stability_guard_under_mpi_stops_every_rank(tmp_path):
     assert r.stderr.count("stability guard") == 1, r.stderr
     assert "Traceback" not in r.stderr and not (tmp_path / "x.npz").exists()
 
-
-DECK = """
-[box]
-size = [0.016, 0.012, 0.03]
-[particles]
-radius = 1.0e-3
-count = 300
-material = "quartz"
-seed = 3
-[materials.quartz]
-density = 2650.0
-youngs_modulus = 1.0e8
-poisson_ratio = 0.17
-[contact]
-friction = 0.5
-[time]
-end = 0.012
-[output]
-interval = 0.003
-checkpoint_wall = 0
-[deposit]
-method = "fall"
-ramp_stages = 1
-"""
 
 CLI = [sys.executable, "-m", "cratersim.cli"]
 

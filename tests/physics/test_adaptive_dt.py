@@ -15,7 +15,7 @@ import pytest
 from cratersim import kernels as K
 from cratersim.physics.contact import effective_modulus, hertz_contact_time, rayleigh_time
 from cratersim.physics.timestep import adaptive_limits, follows_flow
-from physics_scenes import GLASS, make_deck, make_simulation, sphere_mass, walled_cloud
+from helpers.scenes import GLASS, make_deck, make_simulation, sphere_mass, walled_cloud
 
 R = 1e-3
 SAFETY = 0.2  # make_deck's time.safety (the deck default)
@@ -211,7 +211,7 @@ def test_a_state_from_before_the_adaptive_step_loads_with_a_fixed_step(tmp_path)
 
 
 def test_time_adaptive_must_be_a_boolean(tmp_path):
-    from _decks import TINY_BED
+    from helpers.decks import TINY_BED
     p = tmp_path / "bed.toml"
     p.write_text(TINY_BED.replace("[time]\n", "[time]\nadaptive = \"yes\"\n"))
     r = subprocess.run([sys.executable, "-m", "cratersim.cli", "check", str(p)], capture_output=True, text=True,
@@ -249,9 +249,9 @@ class _Quiet:
 
 @pytest.fixture(scope="module")
 def tiny_impacts(tmp_path_factory):
-    """The tiny bed (tests/_decks.py), and a 15 m/s impact into it with the fixed and the adaptive
+    """The tiny bed (tests/helpers/decks.py), and a 15 m/s impact into it with the fixed and the adaptive
     step: their outputs."""
-    from _decks import TINY_BED
+    from helpers.decks import TINY_BED
     from cratersim.deck import load_deck_any
     from cratersim.stages.deposit import run_deposit
     from cratersim.stages.impact import run_impact

@@ -3,7 +3,7 @@ Newton's third law, and energy (epsilon = 1, mu = 0) at the integrator's order."
 
 import numpy as np
 
-from physics_scenes import (GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation,
+from helpers.scenes import (GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation,
                             min_gap, momenta, sphere_mass)
 
 R = 1e-3

@@ -1,6 +1,6 @@
 """Head-on elastic collision of two identical Hertz spheres against Hertz theory (docs/model.md sec. 2).
 
-Theory (physics_scenes.hertz_theory) is derived from energy conservation of the Hertz
+Theory (helpers.scenes.hertz_theory) is derived from energy conservation of the Hertz
 spring, not taken from the simulator; the closed forms in cratersim.physics.contact are
 checked against it as well.
 """
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from cratersim.physics import contact as C
-from physics_scenes import (GLASS, LIMESTONE, crossing_time, e_star, head_on_pair, hertz_theory,
+from helpers.scenes import (GLASS, LIMESTONE, crossing_time, e_star, head_on_pair, hertz_theory,
                             make_deck, pair_overlap, record, sphere_mass)
 
 R = 0.01          # grain radius (m)

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from cratersim.physics import contact as C
-from physics_scenes import (GLASS, e_star, head_on_pair, hertz_theory, make_deck, make_simulation,
+from helpers.scenes import (GLASS, e_star, head_on_pair, hertz_theory, make_deck, make_simulation,
                             pair_overlap, sphere_mass)
 
 R = 0.01

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from cratersim.physics.timestep import time_step
-from physics_scenes import GLASS, e_star, make_deck, make_simulation, sphere_mass
+from helpers.scenes import GLASS, e_star, make_deck, make_simulation, sphere_mass
 
 R = 0.01
 G = 9.8

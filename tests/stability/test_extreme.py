@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from _decks import TINY_BED
-from physics_scenes import min_gap
+from helpers.decks import TINY_BED
+from helpers.scenes import min_gap
 
 from cratersim.cli import app
 from cratersim.deck import load_deck_any, validate
