@@ -75,7 +75,7 @@ def main(argv=None) -> int:
         return 2
     trees = {"base": a.base.resolve(), "new": a.new.resolve()}
     for k, t in trees.items():
-        if not (t / "cratersim" / "kernels.py").exists():
+        if not ((t / "cratersim" / "kernels.py").exists() or (t / "cratersim" / "kernels").is_dir()):
             print(f"{k}: {t} is not a cratersim tree", file=sys.stderr)
             return 2
     threads = [int(x) for x in a.threads.split(",")]

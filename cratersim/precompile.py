@@ -1,6 +1,6 @@
 """How the time loop is compiled and called, and the cold start on two cores.
 
-kernels.advance takes the big kernels (kernels.BY_POINTER) as function pointers: bound_advance
+kernels.advance takes the big kernels (kernels.REGISTRY, in the order of kernels.BY_POINTER) as function pointers: bound_advance
 compiles them and advance (or loads them from the cache) and calls advance with their addresses.
 Linked in instead, numba optimises and generates every kernel's code again inside advance.
 
@@ -82,7 +82,7 @@ def _pointer_type(name: str, arrays: dict):
     compile needed)."""
     from numba import types
     from . import kernels as K
-    return types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(getattr(K, name), arrays)))
+    return types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(K.REGISTRY[name], arrays)))
 
 
 @contextlib.contextmanager
@@ -186,7 +186,7 @@ def _pointer(name: str, fty, arrays: dict):
     """kernels.<name> compiled (or loaded) for the arrays, as the argument for its pointer type fty."""
     from numba import types
     from . import kernels as K
-    fn = getattr(K, name)
+    fn = K.REGISTRY[name]
     ksig = _signature(fn, arrays)
     with _quiet():
         fn.compile(ksig)
@@ -240,7 +240,7 @@ def bound_kernel(name: str, args):
     kern = [p for p in params if p.endswith("_") and p[:-1] in K.BY_POINTER]
     assert params[:len(kern)] == kern, f"kernels.{name}: its kernel parameters come first"
     if config.DISABLE_JIT:
-        ptrs = tuple(getattr(K, p[:-1]) for p in kern)
+        ptrs = tuple(K.REGISTRY[p[:-1]] for p in kern)
         return lambda *rest: fn(*ptrs, *rest)
     arrays = _arrays(args)
     sig = _signature(fn, arrays)

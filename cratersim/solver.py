@@ -41,21 +41,21 @@ class Simulation:
         self.state = State(n, nb, tangent, nx * ny * nz)
         self.fp = np.zeros(K.NFP)
         self.ip = np.zeros(K.NIP, np.int64)
-        self.ip[10] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
-        self.fp[1] = deck.gravity.g
-        self.fp[3] = max(L[0] / nx, L[1] / ny, grid_top / nz)
-        self.fp[3] = max(cell_size, self.fp[3])
-        self.fp[4:7] = 0.0
-        self.fp[7:10] = L
-        self.fp[10] = deck.guard.max_overlap
-        self.ip[0:3] = self.grid
-        self.ip[3] = int(tangent)
-        self.ip[4] = int(deck.gravity.g > 0)
+        self.ip[K.IP_SLOW_AXIS] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
+        self.fp[K.FP_G] = deck.gravity.g
+        self.fp[K.FP_CELL] = max(L[0] / nx, L[1] / ny, grid_top / nz)
+        self.fp[K.FP_CELL] = max(cell_size, self.fp[K.FP_CELL])
+        self.fp[K.FP_ORIGIN:K.FP_ORIGIN + 3] = 0.0
+        self.fp[K.FP_LX:K.FP_LZ + 1] = L
+        self.fp[K.FP_MAX_OVERLAP] = deck.guard.max_overlap
+        self.ip[K.IP_NX:K.IP_NZ + 1] = self.grid
+        self.ip[K.IP_TANGENT] = int(tangent)
+        self.ip[K.IP_GRAVITY] = int(deck.gravity.g > 0)
         mask = 0
         if deck.walls.enabled:
             mask = 0b11111 | (0b100000 if deck.box.lid else 0)
-        self.ip[5] = mask
-        self.ip[8] = 1
+        self.ip[K.IP_WALLS] = mask
+        self.ip[K.IP_REBUILD] = 1
         self.info = np.zeros(2)
         self.step = 0
         self.dt = 0.0
@@ -78,7 +78,7 @@ class Simulation:
         sim.tangent = data.tangent
         sim.fp = data.fp
         sim.ip = data.ip
-        sim.grid = tuple(int(x) for x in data.ip[0:3])
+        sim.grid = tuple(int(x) for x in data.ip[K.IP_NX:K.IP_NZ + 1])
         sim.info = np.zeros(2)
         sim.state = data.state
         sim.step = data.step
@@ -94,17 +94,17 @@ class Simulation:
     # -- parameters ------------------------------------------------------------------
     def set_dt(self, dt: float):
         self.dt = float(dt)
-        self.fp[0] = self.dt
+        self.fp[K.FP_DT] = self.dt
 
     def set_adaptive(self, limits: tuple[float, float, float, float] | None):
         """The adaptive time step (kernels.DT_*) with adaptive_limits' (safety t_R, P_gg, P_gw,
         P_gb), from the current dt on; None: dt stays as set_dt sets it."""
-        self.fp[13:17] = limits if limits is not None else 0.0
-        self.fp[17] = 0.0
+        self.fp[K.FP_DT_MAX:K.FP_P_BODY + 1] = limits if limits is not None else 0.0
+        self.fp[K.FP_DT_NEXT] = 0.0
 
     @property
     def adaptive(self) -> bool:
-        return bool(self.fp[13] > 0.0)
+        return bool(self.fp[K.FP_DT_MAX] > 0.0)
 
     def set_skin(self, skin_abs: float, adaptive: bool | None = None):
         """The Verlet skin (m); adaptive (default: the deck's neighbour.adaptive): the list
@@ -112,9 +112,9 @@ class Simulation:
         if adaptive is None:
             adaptive = self.deck.neighbour.adaptive
         self.skin_abs = skin_abs
-        self.fp[2] = skin_abs
-        self.fp[12] = skin_abs if adaptive else 0.0
-        self.ip[8] = 1  # lists (and wall slots) built for another skin: build them anew next step
+        self.fp[K.FP_SKIN] = skin_abs
+        self.fp[K.FP_SKIN_DECK] = skin_abs if adaptive else 0.0
+        self.ip[K.IP_REBUILD] = 1  # lists (and wall slots) built for another skin: build them anew next step
 
     def set_tables(self, tables: Tables):
         self.tables = tables
@@ -137,7 +137,7 @@ class Simulation:
 
     def prime(self):
         """Build lists and compute the forces of the initial state (before the first kick)."""
-        self.ip[8] = 1
+        self.ip[K.IP_REBUILD] = 1
         from .precompile import warm_start
         warm_start(self._args(self.state))  # a cold kernel cache compiles on two cores
         self._advance(0, resume=2)
@@ -150,7 +150,7 @@ class Simulation:
     def _advance(self, nsteps: int, resume: int = 0) -> int:
         done_total = 0
         s = self.state
-        self.ip[6] = (self.ip[6] & 1) | (2 if numba.get_num_threads() == 1 else 0)
+        self.ip[K.IP_FLAGS] = (self.ip[K.IP_FLAGS] & 1) | (2 if numba.get_num_threads() == 1 else 0)
         while True:
             done, st = run_advance(nsteps - done_total, resume, self._args(s))
             done_total += done
@@ -161,12 +161,12 @@ class Simulation:
                 # the adaptive step changed dt after the step just done: fewer steps than asked,
                 # so that the caller aims at its targets with the new dt
                 self.rebase_time()
-                self.set_dt(self.fp[17])
+                self.set_dt(self.fp[K.FP_DT_NEXT])
                 return done_total
             if st in capacity_statuses():
-                grow_for(s, st, self.ip[9])
+                grow_for(s, st, self.ip[K.IP_NEED])
                 resume = 2 if resume == 2 else 1
-                self.ip[8] = 1
+                self.ip[K.IP_REBUILD] = 1
                 continue
             self._raise_instability(st)
 

@@ -111,12 +111,17 @@ def _cycles() -> list[list[str]]:
 def test_the_graph_sees_the_imports():
     """The reader resolves relative, absolute and function-local imports."""
     assert "cratersim.kernels" in _imports("cratersim.solver")
+    assert "cratersim.kernels.jit" in _imports("cratersim.kernels.contact")
     assert "cratersim.parallel.engine" in _imports("cratersim.parallel")  # a function's own import
     assert "cratersim.physics.contact" in _imports("cratersim.deck")
 
 
 def test_kernels_import_nothing_of_cratersim():
-    assert _offending(["cratersim.kernels"], ["cratersim"]) == []
+    """The kernels package stands alone: its files import each other, nothing else of cratersim."""
+    kernels = [m for m in MODULES if _under(m, ["cratersim.kernels"])]
+    assert len(kernels) > 5
+    bad = [f"{m} imports {t}" for m in kernels for t in _imports(m) if not _under(t, ["cratersim.kernels"])]
+    assert bad == []
 
 
 def test_state_and_physics_stay_below_the_time_loop():

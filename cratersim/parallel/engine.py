@@ -155,7 +155,7 @@ def relist(st: State, fp, ip, table, btable, sim):
                     st.bold_hist, st.mark, fp, ip)
         if s == K.OK:
             break
-        grow_for(st, s, ip[9])
+        grow_for(st, s, ip[K.IP_NEED])
         st.nstart[:] = 0
         st.bstart[:] = 0
     fill_histories(st, table, btable)
@@ -200,8 +200,8 @@ class Engine:
         self.rank = comm.rank
         self.fp = sim.fp.copy()
         self.ip = sim.ip.copy()
-        self.ip[6] = 1  # lists are rebuilt when this engine says so
-        self.ip[8] = 0
+        self.ip[K.IP_FLAGS] = 1  # lists are rebuilt when this engine says so
+        self.ip[K.IP_REBUILD] = 0
         self.ncell = int(g.cell_start.shape[0] - 1)
         self.comm_time = 0.0
         self.rebuilds = 0
@@ -212,7 +212,7 @@ class Engine:
     # -- halo geometry ------------------------------------------------------------------
     @property
     def halo(self) -> float:
-        return 2.0 * self.rmax + float(self.fp[2])
+        return 2.0 * self.rmax + float(self.fp[K.FP_SKIN])
 
     @property
     def _moving(self):
@@ -221,12 +221,12 @@ class Engine:
 
     def _sync_params(self):
         sim = self.sim
-        self.fp[0] = sim.fp[0]
-        self.fp[1] = sim.fp[1]
-        self.fp[10] = sim.fp[10]
-        self.fp[13:17] = sim.fp[13:17]  # the adaptive time step's limits (kernels.DT_*)
-        self.ip[3:6] = sim.ip[3:6]
-        self.ip[12] = sim.ip[12]  # its step counter
+        self.fp[K.FP_DT] = sim.fp[K.FP_DT]
+        self.fp[K.FP_G] = sim.fp[K.FP_G]
+        self.fp[K.FP_MAX_OVERLAP] = sim.fp[K.FP_MAX_OVERLAP]
+        self.fp[K.FP_DT_MAX:K.FP_P_BODY + 1] = sim.fp[K.FP_DT_MAX:K.FP_P_BODY + 1]  # the adaptive time step's limits (kernels.DT_*)
+        self.ip[K.IP_TANGENT:K.IP_WALLS + 1] = sim.ip[K.IP_TANGENT:K.IP_WALLS + 1]
+        self.ip[K.IP_SINCE_DT] = sim.ip[K.IP_SINCE_DT]  # its step counter
 
     # -- building the local state ----------------------------------------------------------
     def scatter(self):
@@ -309,14 +309,14 @@ class Engine:
 
     def _body_reduce(self):
         s = self.st
-        g = float(self.fp[1]) if self.ip[4] != 0 else 0.0
+        g = float(self.fp[K.FP_G]) if self.ip[K.IP_GRAVITY] != 0 else 0.0
         part = np.concatenate([s.bfrc + np.outer(s.bmass, [0.0, 0.0, g]), s.btrq], axis=1)
         allp = self.c.allgather(part)
         tot = np.zeros_like(part)
         for p in allp:  # rank order: the same sum on every rank
             tot += p
         f = tot[:, :3] - np.outer(s.bmass, [0.0, 0.0, g])
-        h = 0.5 * float(self.fp[0])
+        h = 0.5 * float(self.fp[K.FP_DT])
         s.bvel += h * s.binvm[:, None] * (f - s.bfrc)
         s.bfrc[...] = f
         if self.tangent:
@@ -333,11 +333,11 @@ class Engine:
         # (each caller's request is bounded by the same simulated-time targets)
         nsteps = int(self.c.allreduce_max([float(nsteps)])[0])
         self._sync_params()
-        self.ip[6] = 1 | (2 if numba.get_num_threads() == 1 else 0)
+        self.ip[K.IP_FLAGS] = 1 | (2 if numba.get_num_threads() == 1 else 0)
         step = bound_advance(self._args())
-        half_skin = 0.5 * float(self.fp[2])
-        dt = float(self.fp[0])
-        adaptive = float(self.fp[13]) > 0.0
+        half_skin = 0.5 * float(self.fp[K.FP_SKIN])
+        dt = float(self.fp[K.FP_DT])
+        adaptive = float(self.fp[K.FP_DT_MAX]) > 0.0
         ndone = 0
         for _ in range(nsteps):
             done, status = step(1, 0)
@@ -351,8 +351,8 @@ class Engine:
                 d = max(d, float(np.linalg.norm(s.bpos[b] - s.bxref[b]) + 2.0 * np.linalg.norm(s.bvel[b]) * dt))
             # the adaptive time step looked at its closing speeds this step (every rank at the same
             # step, kernels.DT_EVERY): its target is the least over the ranks (-max of -target)
-            looked = adaptive and int(self.ip[12]) == 0
-            flags = self.c.allreduce_max([float(status), d, -float(self.fp[17]) if looked else -np.inf])
+            looked = adaptive and int(self.ip[K.IP_SINCE_DT]) == 0
+            flags = self.c.allreduce_max([float(status), d, -float(self.fp[K.FP_DT_NEXT]) if looked else -np.inf])
             self.comm_time += _time.perf_counter() - t0
             self.sim.step += 1
             ndone += 1
@@ -364,13 +364,13 @@ class Engine:
                 self.comm_time += _time.perf_counter() - t0
                 step = bound_advance(self._args())
             if looked:
-                nd = float(K.dt_rule(dt, -float(flags[2]), float(self.fp[13])))
+                nd = float(K.dt_rule(dt, -float(flags[2]), float(self.fp[K.FP_DT_MAX])))
                 if nd != dt:  # as the serial loop: the call ends after this step, the time rebased
                     self.sim.rebase_time()
                     self.sim.set_dt(nd)
-                    self.fp[0] = nd
+                    self.fp[K.FP_DT] = nd
                     break
-        self.sim.ip[12] = self.ip[12]
+        self.sim.ip[K.IP_SINCE_DT] = self.ip[K.IP_SINCE_DT]
         self.gather()
         return ndone
 

@@ -1,4 +1,4 @@
-"""The half Verlet list (CSR nstart/nj) against brute force (kernels.py conventions).
+"""The half Verlet list (CSR nstart/nj) against brute force (cratersim/kernels conventions).
 
 Row i (current sorted index) holds every j > i with |x_j - x_i| < r_i + r_j + skin, the
 positions being those of the last rebuild (state.xref); each pair exactly once.

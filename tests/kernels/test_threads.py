@@ -1,4 +1,4 @@
-"""Bitwise reproducibility across thread counts (kernels.py: every float sum whose order could
+"""Bitwise reproducibility across thread counts (cratersim/kernels: every float sum whose order could
 depend on the thread count is serial, parallel loops write only slots they own)."""
 import numba
 import numpy as np

@@ -1,0 +1,97 @@
+"""Large bodies (the projectile): their contacts with their candidate grains, their kick."""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .contact import _contact
+from .jit import ALPHA_NORMAL, ALPHA_TANGENT, JIT, JITF, _without_nrt
+
+
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
+def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
+                bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
+    """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance)."""
+    nb = bpos.shape[0]
+    for b in range(nb):
+        for k in range(bstart[b], bstart[b + 1]):
+            i = bcand[k]
+            dx = bpos[b, 0] - pos[i, 0]
+            dy = bpos[b, 1] - pos[i, 1]
+            dz = bpos[b, 2] - pos[i, 2]
+            ri = rad[i]
+            rb = brad[b]
+            rs = ri + rb
+            d2 = dx * dx + dy * dy + dz * dz
+            bovl[k] = 0.0
+            if d2 >= rs * rs:
+                bf[k, 0] = 0.0
+                bf[k, 1] = 0.0
+                bf[k, 2] = 0.0
+                bdis[k, 0] = 0.0
+                bdis[k, 1] = 0.0
+                if tangent:
+                    bhist[k, 0] = 0.0
+                    bhist[k, 1] = 0.0
+                    bhist[k, 2] = 0.0
+                    bt[k, 0] = 0.0
+                    bt[k, 1] = 0.0
+                    bt[k, 2] = 0.0
+                continue
+            dist = math.sqrt(d2)
+            nx = dx / dist
+            ny = dy / dist
+            nz = dz / dist
+            dn = rs - dist
+            bovl[k] = dn / ri
+            reff = ri * rb / rs
+            mi = mass[i]
+            mb = bmass[b]
+            meff = mi * mb / (mi + mb)
+            vx = bvel[b, 0] - vel[i, 0]
+            vy = bvel[b, 1] - vel[i, 1]
+            vz = bvel[b, 2] - vel[i, 2]
+            ux = vx + bdv[b, 0] - dv[i, 0]
+            uy = vy + bdv[b, 1] - dv[i, 1]
+            uz = vz + bdv[b, 2] - dv[i, 2]
+            ci = ri - 0.5 * dn
+            cb = rb - 0.5 * dn
+            if tangent:
+                wx = -cb * bomg[b, 0] - ci * omg[i, 0]
+                wy = -cb * bomg[b, 1] - ci * omg[i, 1]
+                wz = -cb * bomg[b, 2] - ci * omg[i, 2]
+                vx += wy * nz - wz * ny
+                vy += wz * nx - wx * nz
+                vz += wx * ny - wy * nx
+                wx -= cb * bdw[b, 0] + ci * dw[i, 0]
+                wy -= cb * bdw[b, 1] + ci * dw[i, 1]
+                wz -= cb * bdw[b, 2] + ci * dw[i, 2]
+                ux += wy * nz - wz * ny
+                uy += wz * nx - wx * nz
+                uz += wx * ny - wy * nx
+            mi_ = mat[i]
+            mb_ = bmat[b]
+            fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
+                nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mi_, mb_], ktr[mi_, mb_],
+                alph[mi_, mb_, ALPHA_NORMAL], alph[mi_, mb_, ALPHA_TANGENT], mu[mi_, mb_], dt, bhist, k, tangent)
+            bf[k, 0] = fx
+            bf[k, 1] = fy
+            bf[k, 2] = fz
+            bdis[k, 0] = dsn
+            bdis[k, 1] = dst
+            if tangent:
+                bt[k, 0] = ny * gz - nz * gy
+                bt[k, 1] = nz * gx - nx * gz
+                bt[k, 2] = nx * gy - ny * gx
+
+
+@njit(**JIT, no_cpython_wrapper=True)
+def _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent):
+    """The closing half kick of the large bodies."""
+    for b in range(bvel.shape[0]):
+        h = 0.5 * dt * binvm[b]
+        for d in range(3):
+            bvel[b, d] += h * bfrc[b, d]
+            if tangent:
+                bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]

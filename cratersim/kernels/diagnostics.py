@@ -1,0 +1,129 @@
+"""What the Python side asks of a state: non-finite rows, elastic energy, contacts, voxels."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .jit import FP_LX, FP_LY, FP_LZ, IP_TANGENT, IP_WALLS, JIT, _without_nrt
+
+
+@njit(parallel=True, **JIT)
+def _finite_rows(pos, vel, bad):
+    for i in prange(pos.shape[0]):
+        ok = True
+        for d in range(3):
+            if not (math.isfinite(pos[i, d]) and math.isfinite(vel[i, d])):
+                ok = False
+        bad[i] = 0 if ok else 1
+
+
+def first_nonfinite(pos, vel):
+    bad = np.empty(pos.shape[0], dtype=np.int8)
+    _finite_rows(pos, vel, bad)
+    idx = np.flatnonzero(bad)
+    return int(idx[0]) if len(idx) else -1
+
+
+@njit(**_without_nrt(), **JIT)
+def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw, ktrw, fp_, ip,
+                   bpos, brad, bmat, bstart, bcand, bhist):
+    """Elastic energy: normal (Hertz, all contacts), tangential springs of grain pairs and bodies,
+    tangential springs at walls; serial, deterministic."""
+    n = pos.shape[0]
+    en = 0.0
+    et = 0.0
+    etw = 0.0
+    tangent = ip[IP_TANGENT] != 0
+    cnt = 0
+    for i in range(n):
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nj[k]
+            d = math.sqrt((pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2)
+            dn = rad[i] + rad[j] - d
+            if dn > 0.0:
+                cnt += 1
+                reff = rad[i] * rad[j] / (rad[i] + rad[j])
+                e = est[mat[i], mat[j]]
+                en += 8.0 / 15.0 * e * math.sqrt(reff) * dn ** 2.5
+                if tangent:
+                    ks = ktr[mat[i], mat[j]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
+                    et += 0.5 * ks * (hist[k, 0] ** 2 + hist[k, 1] ** 2 + hist[k, 2] ** 2)
+    mask = ip[IP_WALLS]
+    L = (fp_[FP_LX], fp_[FP_LY], fp_[FP_LZ])
+    cw = 0
+    for i in range(n):
+        for w in range(6):
+            if (mask >> w) & 1 == 0:
+                continue
+            ax = w // 2
+            gap = pos[i, ax] if w % 2 == 0 else L[ax] - pos[i, ax]
+            dn = rad[i] - gap
+            if dn > 0.0:
+                cw += 1
+                e = estw[mat[i]]
+                en += 8.0 / 15.0 * e * math.sqrt(rad[i]) * dn ** 2.5
+                if tangent:
+                    ks = ktrw[mat[i]] * 4.0 / 3.0 * e * math.sqrt(rad[i] * dn)
+                    s = wslot[i]
+                    if s >= 0:
+                        etw += 0.5 * ks * (whist[s, w, 0] ** 2 + whist[s, w, 1] ** 2 + whist[s, w, 2] ** 2)
+    cb = 0
+    for b in range(bpos.shape[0]):
+        for k in range(bstart[b], bstart[b + 1]):
+            i = bcand[k]
+            d = math.sqrt((bpos[b, 0] - pos[i, 0]) ** 2 + (bpos[b, 1] - pos[i, 1]) ** 2 + (bpos[b, 2] - pos[i, 2]) ** 2)
+            dn = rad[i] + brad[b] - d
+            if dn > 0.0:
+                cb += 1
+                reff = rad[i] * brad[b] / (rad[i] + brad[b])
+                e = est[mat[i], bmat[b]]
+                en += 8.0 / 15.0 * e * math.sqrt(reff) * dn ** 2.5
+                if tangent:
+                    ks = ktr[mat[i], bmat[b]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
+                    et += 0.5 * ks * (bhist[k, 0] ** 2 + bhist[k, 1] ** 2 + bhist[k, 2] ** 2)
+    return en, et, etw, cnt, cw, cb
+
+
+@njit(**JIT)
+def contacts_per_grain(pos, rad, nstart, nj, counts_out):
+    n = pos.shape[0]
+    for i in range(n):
+        counts_out[i] = 0
+    for i in range(n):
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nj[k]
+            d2 = (pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2
+            rs = rad[i] + rad[j]
+            if d2 < rs * rs:
+                counts_out[i] += 1
+                counts_out[j] += 1
+
+
+@njit(**JIT)
+def voxel_fill(pos, rad, lo, hi, nv, mask):
+    """Mark voxels (centres) of the box [lo, hi] that lie inside any sphere (serial)."""
+    h0 = (hi[0] - lo[0]) / nv[0]
+    h1 = (hi[1] - lo[1]) / nv[1]
+    h2 = (hi[2] - lo[2]) / nv[2]
+    for i in range(pos.shape[0]):
+        r = rad[i]
+        x, y, z = pos[i, 0], pos[i, 1], pos[i, 2]
+        if x + r < lo[0] or x - r > hi[0] or y + r < lo[1] or y - r > hi[1] or z + r < lo[2] or z - r > hi[2]:
+            continue
+        a0 = max(0, int((x - r - lo[0]) / h0))
+        a1 = min(nv[0] - 1, int((x + r - lo[0]) / h0))
+        b0 = max(0, int((y - r - lo[1]) / h1))
+        b1 = min(nv[1] - 1, int((y + r - lo[1]) / h1))
+        c0 = max(0, int((z - r - lo[2]) / h2))
+        c1 = min(nv[2] - 1, int((z + r - lo[2]) / h2))
+        r2 = r * r
+        for a in range(a0, a1 + 1):
+            px = lo[0] + (a + 0.5) * h0 - x
+            for b in range(b0, b1 + 1):
+                py = lo[1] + (b + 0.5) * h1 - y
+                for c in range(c0, c1 + 1):
+                    pz = lo[2] + (c + 0.5) * h2 - z
+                    if px * px + py * py + pz * pz <= r2:
+                        mask[a, b, c] = 1

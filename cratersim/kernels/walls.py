@@ -1,0 +1,107 @@
+"""The wall contacts of the grains that hold a wall slot."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .contact import _contact_inline
+from .jit import ALPHA_NORMAL, ALPHA_TANGENT, JITF, _without_nrt
+
+
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
+def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, mask,
+                Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, tangent):
+    """Grain-wall contacts of the wall slots lo..hi-1 (called by pair_forces for each row block's
+    grains).  A grain has a slot when it was within reach of a wall at the last list build: no
+    other grain can touch one before the next build.  A slot writes only its own grain's rows.
+    (A function, not a parallel loop's body: numba's parfor passes made that compile longer
+    and the code slower; docs/performance.md.)"""
+    for s in range(lo, hi):
+        i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
+        ri = rad[i]
+        mi = mass[i]
+        m = mat[i]
+        hrow = whist[0]
+        if tangent:
+            hrow = whist[s]
+        # the wall force less its elastic normal part, and its torque: their work is booked
+        # after the kick, with the full-step velocity (stable for strong wall dashpots)
+        fdw[s, 0] = 0.0
+        fdw[s, 1] = 0.0
+        fdw[s, 2] = 0.0
+        if tangent:
+            tdw[s, 0] = 0.0
+            tdw[s, 1] = 0.0
+            tdw[s, 2] = 0.0
+        for w in range(6):
+            if (mask >> w) & 1 == 0:
+                continue
+            ax = w // 2
+            side = w % 2
+            x = pos[i, ax]
+            if side == 0:
+                gap = x
+            else:
+                gap = (Lx if ax == 0 else (Ly if ax == 1 else Lz)) - x
+            dn = ri - gap
+            if dn <= 0.0:
+                if tangent:
+                    whist[s, w, 0] = 0.0
+                    whist[s, w, 1] = 0.0
+                    whist[s, w, 2] = 0.0
+                continue
+            if dn / ri > ovl[i]:
+                ovl[i] = dn / ri
+            # n points from the grain to the wall
+            nx = 0.0
+            ny = 0.0
+            nz = 0.0
+            sgn = -1.0 if side == 0 else 1.0
+            if ax == 0:
+                nx = sgn
+            elif ax == 1:
+                ny = sgn
+            else:
+                nz = sgn
+            vx = -vel[i, 0]
+            vy = -vel[i, 1]
+            vz = -vel[i, 2]
+            ux = vx - dv[i, 0]
+            uy = vy - dv[i, 1]
+            uz = vz - dv[i, 2]
+            ci = ri - dn  # the contact point lies on the wall plane
+            if tangent:
+                wx = -ci * omg[i, 0]
+                wy = -ci * omg[i, 1]
+                wz = -ci * omg[i, 2]
+                vx += wy * nz - wz * ny
+                vy += wz * nx - wx * nz
+                vz += wx * ny - wy * nx
+                wx -= ci * dw[i, 0]
+                wy -= ci * dw[i, 1]
+                wz -= ci * dw[i, 2]
+                ux += wy * nz - wz * ny
+                uy += wz * nx - wx * nz
+                uz += wx * ny - wy * nx
+            fx, fy, fz, gx, gy, gz, dsn, dst = _contact_inline(
+                nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, ALPHA_NORMAL], alphw[m, ALPHA_TANGENT], muw[m], dt,
+                hrow, w, tangent)
+            frc[i, 0] += fx
+            frc[i, 1] += fy
+            frc[i, 2] += fz
+            fel = 4.0 / 3.0 * estw[m] * math.sqrt(ri * dn) * dn
+            fdw[s, 0] += fx + fel * nx
+            fdw[s, 1] += fy + fel * ny
+            fdw[s, 2] += fz + fel * nz
+            if tangent:
+                tx_ = ci * (ny * gz - nz * gy)
+                ty_ = ci * (nz * gx - nx * gz)
+                tz_ = ci * (nx * gy - ny * gx)
+                trq[i, 0] += tx_
+                trq[i, 1] += ty_
+                trq[i, 2] += tz_
+                tdw[s, 0] += tx_
+                tdw[s, 1] += ty_
+                tdw[s, 2] += tz_
