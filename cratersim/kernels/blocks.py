@@ -46,8 +46,8 @@ def _cross_slots(nstart, nj, n, bsum, trs, xk, xr):
     nb = bsum.shape[0]
     for i in range(n + 1):
         trs[i] = 0
-    # each block's pairs in one flat loop (a loop per row costs a mispredicted exit per row;
-    # measured on the 25k bed: 0.72 ms); the row of a cross pair, when it has a slot, by
+    # each block's pairs in one flat loop (a loop per row costs a mispredicted exit per row);
+    # the row of a cross pair, when it has a slot, by
     # bisection of nstart (np.searchsorted)
     for b in range(nb):
         lo, hi = _block_rows(bsum, n, b)

@@ -20,9 +20,8 @@ from .jit import (CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MA
 # block boundary (evaluated by both blocks, and fetched from the other core) are the pairs
 # across a plane normal to the slowest axis.  The list build picks that axis where the grains'
 # planes are smallest (slowest_axis): on the peers' 4 x 4 x 11.6 cm column of 25,000 grains
-# the vertical axis (0.96 % of the listed pairs cross the middle, against 2.8 % across a
-# vertical plane; the speed-up: docs/performance.md), on the paper's 20 x 20 x 7 cm bed a
-# horizontal one.
+# the vertical axis (a few times fewer pairs cross the middle than a vertical plane; the
+# measurements: docs/performance.md), on the paper's 20 x 20 x 7 cm bed a horizontal one.
 CUT_SWITCH = 1.2  # another axis's cut planes must hold this much fewer grains to switch to it
 
 
@@ -331,7 +330,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     # for the whole run (only touching pairs have a history: the pair pass clears the others)
     # (without branches: whether a listed pair touches is a coin flip for the CPU; every pair is
     # written to entry w, which the next one overwrites if it has no history, hence one entry
-    # more than m; measured on the 25k bed: 1.5 ms with a branch per pair)
+    # more than m)
     m = 0
     if tangent:
         for k in range(nstart[n]):

@@ -140,8 +140,8 @@ def _contact_py(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, al
     return fx, fy, fz, gx, gy, gz, dis_n, work_t
 
 
-# The wall pass inlines it (in _wall_slots: as a call per contact the pass took 1.4x as long,
-# 0.09 ms a step at 25k); the body pass calls it (a handful of contacts; inlining it there cost
-# 1.7 s of a cold compile, in numba's IR inliner).
+# The wall pass inlines it (in _wall_slots: a call per contact made the pass markedly slower);
+# the body pass calls it (a handful of contacts, where inlining would only lengthen the cold
+# compile, in numba's IR inliner).
 _contact_inline = njit(inline="always", **JIT)(_contact_py)
 _contact = njit(**JITF)(_contact_py)

@@ -10,7 +10,7 @@ from numba.core.extending import intrinsic
 
 
 JIT = dict(cache=True, fastmath=False, error_model="numpy")
-# the contact kernels may fuse multiply-adds and multiply by reciprocals (about 5 % of a step).
+# the contact kernels may fuse multiply-adds and multiply by reciprocals (a measurable share of a step).
 # They keep IEEE NaN/inf semantics (no "nnan"/"ninf"), so the stability guard still sees a
 # blow-up, and no reassociation, so every sum keeps its order.  The one place where the
 # one-thread and the threaded paths of the pair pass could fuse differently is guarded there;

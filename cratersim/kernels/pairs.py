@@ -18,9 +18,8 @@ from .jit import ALPHA_NORMAL, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, IP_WALLS, JIT
 # pair's inputs are gathered into structure-of-arrays buffers (field f of lane q at
 # G[f * BST + q]), and _batch evaluates the lanes in one loop that LLVM vectorises (4 contacts
 # per AVX2 instruction).  A contact is a long chain of dependent square roots and divisions;
-# one at a time it leaves the FP units waiting (measured on the 25k bed, stand-alone: 73 ns a
-# contact one at a time, 25 in the batch).  BST is a compile-time constant, so that LLVM sees that the fields
-# do not overlap, and not a power of two, so that the 33 fields do not share L1 cache sets.
+# one at a time it leaves the FP units waiting.  BST is a compile-time constant, so that LLVM
+# sees that the fields do not overlap, and not a power of two, so that the 33 fields do not share L1 cache sets.
 BATCH = 256  # lanes of a batch (touching pairs, cross pairs included), summed by one flush
 BST = 264
 NGF = 33  # gathered fields: d (3), ri, rj, mi, mj, v (3), u (3), w_i (3), w_j (3), dw_i (3),
@@ -103,8 +102,7 @@ def _take_history(G, ul, hist, k):
 @njit(**JITF, no_cpython_wrapper=True)
 def _one_material(G, one, est, ktr, alph, mu):
     """Material one's constants into every lane of a batch (one >= 0: all grains are of it, and
-    _gather leaves these fields alone; measured on the 25k bed, the forces of a step: 3 % less time on
-    1 thread, 2 % on 2)."""
+    _gather leaves these fields alone: the common case gathers fewer fields)."""
     if one >= 0:
         a = np.uint64(one)
         for q in range(BATCH):
@@ -119,7 +117,7 @@ def _one_material(G, one, est, ktr, alph, mu):
 def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
     """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
     # two loops, each with its own constant: a branch on `one` inside the one loop made the
-    # gather slower on both paths (measured: 3.5 -> 4.3 ms of a 25k pair pass, one thread)
+    # gather slower on both paths
     if one < 0:
         for q in range(m):
             uq = np.uint64(q)
@@ -394,7 +392,6 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
         R[c] = 0.0
     # indices loaded from memory are made unsigned: numba wraps every signed index (a
     # negative one counts from the end), an unsigned one goes straight to the address
-    # (measured: ~8 % of a step)
     nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see _cross_eval)
     cur = lo  # the first row without its total
     for i in range(lo, hi):
@@ -406,7 +403,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
         for k in range(nstart[ui], nstart[ui + 1]):
             # every pair is written to lane nl, which the next one overwrites if the pair
             # does not touch (no branch: whether a listed pair touches is a coin flip for
-            # the CPU, measured: 0.7 of 1.8 ms in the walk).  A cross pair (j in a later
+            # the CPU).  A cross pair (j in a later
             # block) is evaluated here too, for the row's sum (tag -1: its column and
             # history are its column block's, which evaluates it from the same inputs)
             uk = np.uint64(k)
@@ -481,12 +478,12 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
     maximum here took two parallel regions, and their barriers, off every step.
     _pair_block_, _cross_eval_ and _wall_slots_ are those kernels, passed as function pointers
     (as advance takes its kernels: precompile), so that this function's compile does not
-    optimise and generate their code once more (_cross_eval and _wall_slots linked in: 14.5 s
-    for this compile instead of 7.7), called once a block.  A row block's work is _pair_block;
+    optimise and generate their code once more (_cross_eval and _wall_slots linked in: about
+    twice this compile's time), called once a block.  A row block's work is _pair_block;
     this function is the parallel loop over the blocks and what follows it (the largest
     overlap, the cross pairs' histories, the balance of the blocks), without reference counting
-    too (_without_nrt: the counting cost nothing measurable here, 0.991 on two threads, but its
-    calls were 7 % of this function's IR lines).
+    too (_without_nrt: the counting cost no measurable time here, but its calls were a good
+    share of this function's IR).
     """
     n = pos.shape[0]
     nb = 1 if direct else bsum.shape[0]  # the state's row blocks (nblocks)

@@ -54,8 +54,8 @@ class Runner:
         # this run's rate, recorded for `cratersim check` when the stage ends (rates.py)
         self.rate_stats = dict(start=None, step0=0, kernel=0.0, wall=0.0, steps=0)
         # seconds of work per advance() call; under MPI each call ends with a gather of all
-        # grains to every rank (100k grains on 2 ranks: 0.24 s, some 15 steps), so calls are
-        # made 10 s long there (outputs and checkpoints still end them on schedule)
+        # grains to every rank (as long as some steps), so calls are made 10 s long there
+        # (outputs and checkpoints still end them on schedule)
         from ..parallel.comm import launched_size
         self.chunk_wall = 0.25 if launched_size() == 1 else 10.0
 
