@@ -101,6 +101,7 @@ def _assert_list_valid(sim):
         assert (i, j) in listed, (i, j)
 
 
+@pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
 def test_adaptive_skin_is_bitwise_the_same_on_one_and_two_threads():
     out = {}
     for threads in (1, 2):
