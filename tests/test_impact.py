@@ -110,3 +110,6 @@ def test_unfinished_run_analyses_ejecta_from_its_checkpoint(impact_run):
     assert s["status"]["partial"]
     assert s["ejecta"] is not None and s["impact"]["t_contact"] == tc
     assert any("checkpoint" in n for n in s["notes"])
+    # the cross sections colour the grains launched by each panel's time (none in the bed's)
+    secs = s["figure_data"]["sections"]["sections"]
+    assert sum(secs[0]["ejected"]) == 0 and sum(secs[-1]["ejected"]) > 0

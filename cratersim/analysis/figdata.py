@@ -87,8 +87,9 @@ def pick_sections(time, t_contact, imp) -> list[dict]:
     return out
 
 
-def cross_sections(f, imp, t_contact, slab=None) -> dict:
-    """The ``sections`` entry of the figure data from an open impact file."""
+def cross_sections(f, imp, t_contact, slab=None, launch_time=None) -> dict:
+    """The ``sections`` entry of the figure data from an open impact file (``launch_time``: per
+    grain id, NaN where not launched; default the file's /ejecta)."""
     rg = imp["grain_radius"]
     L = imp["surface_height"]
     xi, yi = imp["impact_point"]
@@ -99,8 +100,12 @@ def cross_sections(f, imp, t_contact, slab=None) -> dict:
     p0 = np.asarray(pos_ds[0])
     layer = np.floor(np.maximum(L - p0[:, 2], 0.0) / (LAYER * rg))    # grains above L: the top layer
     layer = np.where(np.isfinite(layer), layer, -1).astype(np.int64)
-    lt = (np.asarray(f["ejecta/launch_time"], dtype=float) if "ejecta" in f and "launch_time" in f["ejecta"]
-          else np.full(len(rad), np.nan))
+    if launch_time is not None:
+        lt = np.asarray(launch_time, dtype=float)
+    elif "ejecta" in f and "launch_time" in f["ejecta"]:
+        lt = np.asarray(f["ejecta/launch_time"], dtype=float)
+    else:
+        lt = np.full(len(rad), np.nan)
     proj = None
     if "projectile" in f and "time" in f["projectile"] and f["projectile/time"].shape[0]:
         proj = (np.asarray(f["projectile/time"], dtype=float), np.asarray(f["projectile/pos"], dtype=float))

@@ -191,7 +191,9 @@ def plot_cross_sections(run, png):
         target = (f"paper's {sec['name']}" + (f" x {k:.2f}" if k and abs(k - 1) > 0.005 else "")
                   if sec.get("target") is not None else "the first snapshot: the bed")
         extra = " - BEYOND THE RUN'S END" if sec.get("beyond_end") else ""
-        ax.set_title(f"t = {1e3 * sec['time']:.{d}f} ms after contact\n({target}){extra}", fontsize=8)
+        when = (f"t = {1e3 * sec['time']:.{d}f} ms after contact" if sec["time"] >= 0
+                else f"{1e3 * -sec['time']:.2g} ms before contact")
+        ax.set_title(f"{when}\n({target}){extra}", fontsize=8)
     fig.suptitle(_title(run, f"cross sections |y - y_impact| < {1e3 * fd['slab']:.1f} mm "
                              f"(orange: launched ejecta)"), fontsize=9)
     return _save(fig, png)

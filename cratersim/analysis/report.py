@@ -356,7 +356,11 @@ def analyse_run(path, *, zmodel=True, crater_options=None, ejecta_options=None, 
             zpts = _figdata.zmodel_points(ej, imp, level, Rf)
         else:
             notes.append("no /ejecta records (an unfinished run?): ejecta and Z-model skipped")
-        sections = _figdata.cross_sections(f, imp, tc)
+        lt = None
+        if ej is not None:
+            lt = np.full(n_grains, np.nan)
+            lt[ej["id"]] = ej["launch_time"]
+        sections = _figdata.cross_sections(f, imp, tc, launch_time=lt)
         code_version = attr_str(f.attrs.get("code_version", ""))
     label = Path(os.fspath(path)).stem
     from .. import __version__
