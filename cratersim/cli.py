@@ -79,8 +79,8 @@ def run_guarded(fn):
 
 
 def _load(deck_path: Path, sets: List[str]):
-    from .deck import load_deck_any
-    return load_deck_any(deck_path, sets)
+    from .stages.check import load_runnable
+    return load_runnable(deck_path, sets)
 
 
 @app.command()

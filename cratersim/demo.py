@@ -4,7 +4,8 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-from .deck import load_deck_any, read_toml, to_toml
+from .deck import read_toml, to_toml
+from .stages.check import load_runnable
 from .errors import OutputExistsError
 
 DECKS = Path(__file__).parent / "decks"
@@ -21,7 +22,7 @@ def run_demo(outdir: Path, console, force=False):
             raise OutputExistsError(f"{p} exists: not overwriting it (pass --force, or --outdir elsewhere)")
     t0 = time.perf_counter()
     from .stages.deposit import run_deposit
-    deck, text = load_deck_any(DECKS / "bed_small.toml")
+    deck, text = load_runnable(DECKS / "bed_small.toml")
     console.print(f"[1/3] deposit {DECKS / 'bed_small.toml'} -> {bed}")
     run_deposit(deck, text, bed, console, force=True)
     t1 = time.perf_counter()
@@ -32,7 +33,7 @@ def run_demo(outdir: Path, console, force=False):
         imp.write_text("# written by cratersim demo from cratersim/decks/impact_small.toml\n" + to_toml(data))
     world().barrier()  # the deck (and the bed file) are written before any rank reads them
     from .stages.impact import run_impact
-    deck, text = load_deck_any(imp)
+    deck, text = load_runnable(imp)
     console.print(f"[2/3] impact {imp} -> {run}")
     run_impact(deck, text, run, console, force=True)
     t2 = time.perf_counter()

@@ -113,7 +113,8 @@ def test_the_graph_sees_the_imports():
     assert "cratersim.kernels" in _imports("cratersim.solver")
     assert "cratersim.kernels.jit" in _imports("cratersim.kernels.contact")
     assert "cratersim.parallel.engine" in _imports("cratersim.parallel")  # a function's own import
-    assert "cratersim.physics.contact" in _imports("cratersim.deck")
+    assert "cratersim.physics.contact" in _imports("cratersim.stages.check")  # a function-local one
+    assert "cratersim.io.files" in _imports("cratersim.deck")
 
 
 def test_kernels_import_nothing_of_cratersim():
@@ -153,8 +154,6 @@ def test_deck_imports_nothing_of_the_solver():
     assert _offending(["cratersim.deck"], ["cratersim.solver", "cratersim.parallel.engine", "cratersim.kernels"]) == []
 
 
-@pytest.mark.xfail(strict=True, reason="deck.refuse_unrunnable_bed (the physical refusals of a bed deck) "
-                                       "still plans the deposit: it moves to stages/check.py (issue 24)")
 def test_deck_imports_nothing_of_the_stages():
     assert _offending(["cratersim.deck"], ["cratersim.stages", "cratersim.scene"]) == []
 

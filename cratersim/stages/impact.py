@@ -120,7 +120,8 @@ def refuse_impact(deck, ip):
     """An impact deck that validates but cannot run on its bed, or would run wrong (DeckError,
     exit 2; man/cratersim.1, STABILITY).  What needs the bed's grains in place is checked by
     _refuse_start once the scene is built."""
-    from ..deck import _floor2, bed_deck_data, refuse_static_load, refuse_stiff_dashpots
+    from ..deck import bed_deck_data
+    from .check import _floor2, refuse_static_load, refuse_stiff_dashpots
     pr = deck.projectile
     L = deck.box.size
     bed_box = bed_deck_data(Path(deck.impact.bed)).get("box", {}).get("size")
@@ -179,9 +180,9 @@ def refuse_impact(deck, ip):
 def _adaptive_limits(deck, ip, rmin):
     """The adaptive step's limits (physics.timestep.adaptive_limits), its largest dt also held where the
     bed's weight keeps the dashpots of its loaded contacts stable ((eta_n / m*) dt at most
-    deck.STATIC_DASHPOT_LIMIT, as refuse_static_load asks of the fixed step, which the step
+    stages.check.STATIC_DASHPOT_LIMIT, as refuse_static_load asks of the fixed step, which the step
     for U meets): the quiet late flow is where the bed is pressed."""
-    from ..deck import STATIC_DASHPOT_LIMIT, static_dashpot_numbers
+    from .check import STATIC_DASHPOT_LIMIT, static_dashpot_numbers
     pr = deck.projectile
     lims = adaptive_limits(deck, ip["tables"], 0, rmin, body=(pr.radius, ip["m_p"], ip["pm"]))
     nums = [x[0] for x in static_dashpot_numbers(deck, ip["tables"], ip["n"], ip["grain_radius"], lims[0],

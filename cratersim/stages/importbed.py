@@ -157,7 +157,7 @@ def check_placement(g, pos, deck, frame: str):
 
 def run_import(src, out_path, console, fmt=None, deck_path=None, sets=(), columns=None, skip=0, scale=1.0,
                types=None, box_from=None, shift_floor=False, relax=False, force=False):
-    from ..deck import refuse_static_load, refuse_stiff_dashpots
+    from .check import refuse_static_load, refuse_stiff_dashpots
     from ..physics.tables import build_tables, material_names
     from ..physics.timestep import time_step
     from ..scene import make_simulation

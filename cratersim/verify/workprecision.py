@@ -114,9 +114,9 @@ def paper_impact_cost(safety: float = 0.2) -> tuple[float, float]:
 
 
 def _deck_from_text(text, path: Path, sets=()):
-    from ..deck import load_deck_any
+    from ..stages.check import load_runnable
     path.write_text(text)
-    return load_deck_any(path, list(sets))
+    return load_runnable(path, list(sets))
 
 
 OBLIQUE_REF_SAFETY = 0.2 / 64  # the oblique collision's reference run

@@ -323,7 +323,7 @@ def test_stiff_grain_dashpot_refusal_matches_the_scene():
     """contact.restitution = 0 at the default time.safety is refused (a head-on pair books 25 %
     of its energy too much as dissipated); at the safety the refusal names, it runs (above)."""
     with pytest.raises(DeckError, match=r"contact\.restitution = 0 .*time\.safety <= 0\.055"):
-        from cratersim.deck import refuse_stiff_dashpots
+        from cratersim.stages.check import refuse_stiff_dashpots
         refuse_stiff_dashpots(scene_deck(e=0.0), ["grain"])
 
 
