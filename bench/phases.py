@@ -20,7 +20,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import numba
 from bed_throughput import DEFAULT_BED, build, read_lammps_data
-from cratersim import kernels as K, precompile
+from cratersim import kernels as K
+from cratersim.kernels import precompile
 import argparse
 ap = argparse.ArgumentParser()
 ap.add_argument("--tile", type=int, default=1, help="tile the bed t x t (8: 1.6M grains)")
@@ -49,8 +50,8 @@ for thr in (1, 2):
             ip[5] = 0
         pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
                     s.hist, s.trs, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl, t.est,
-                    t.ktr, t.alph, t.kmu, 0.0, True, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp,
-                    ip, t.estw, t.ktrw, t.alphw, t.kmuw)
+                    t.ktr, t.alph, t.mu, 0.0, 1, g, False, direct, one, s.wnum, s.wgrain, s.whist, s.fdw, s.tdw, fp,
+                    ip, t.estw, t.ktrw, t.alphw, t.muw)
         ip[5] = mask
     def pairs_only():
         pairs(False)
@@ -106,8 +107,8 @@ def _block_profile():
             a = time.perf_counter()
             pair_forces(s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.rad, s.mass, s.mat, s.own, s.nstart, s.nj,
                         s.hist, s.trs, s.xk, s.xr, s.xc, s.colf, s.colt, s.batg, s.bato, s.bent, s.bsum, s.acc, s.ovl,
-                        t.est, t.ktr, t.alph, t.kmu, 0.0, True, g, False, False, one, s.wnum, s.wgrain, s.whist,
-                        s.fdw, s.tdw, fp, ip, t.estw, t.ktrw, t.alphw, t.kmuw)
+                        t.est, t.ktr, t.alph, t.mu, 0.0, 1, g, False, False, one, s.wnum, s.wgrain, s.whist,
+                        s.fdw, s.tdw, fp, ip, t.estw, t.ktrw, t.alphw, t.muw)
             if r == 0:
                 continue  # the first call wakes the threads
             wall[r - 1] = time.perf_counter() - a

@@ -1,5 +1,5 @@
 """Start-up: seconds from `python` to the end of the first step of the peers' 25k bed, with an
-empty kernel cache (cold: every kernel compiled, on two processes as cratersim/precompile.py
+empty kernel cache (cold: every kernel compiled, on two processes as cratersim/kernels/precompile.py
 does) and with the cache that run left (warm), each in a fresh process.  Targets (issue #6):
 cold at most 20 s, warm at most 2 s.
 

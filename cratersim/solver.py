@@ -11,7 +11,7 @@ import numpy as np
 from . import kernels as K
 from .errors import StabilityError
 from .physics.tables import Tables, build_tables, material_names
-from .precompile import run_advance
+from .kernels.precompile import run_advance
 from .state import State, capacity_statuses, grow_for, kernel_args
 
 WALL_NAMES = ("x-", "x+", "y-", "y+", "floor", "lid")
@@ -21,6 +21,13 @@ def dot(a, b) -> float:
     """a . b without BLAS (numpy's own loop): a BLAS thread pool left spinning after the call
     would take a core from the next step's numba threads (see cratersim/__init__.py)."""
     return float(np.einsum("i,i->", a, b))
+
+
+def friction_code(tangent: bool, cap: str) -> int:
+    """The kernels' friction code (kernels.FRICTION_*) for friction on or off and contact.friction_cap."""
+    if not tangent:
+        return K.FRICTION_OFF
+    return K.FRICTION_CAP_TOTAL if cap == "normal" else K.FRICTION_CAP_ELASTIC
 
 
 class Simulation:
@@ -49,7 +56,7 @@ class Simulation:
         self.fp[K.FP_LX:K.FP_LZ + 1] = L
         self.fp[K.FP_MAX_OVERLAP] = deck.guard.max_overlap
         self.ip[K.IP_NX:K.IP_NZ + 1] = self.grid
-        self.ip[K.IP_TANGENT] = int(tangent)
+        self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap)
         self.ip[K.IP_GRAVITY] = int(deck.gravity.g > 0)
         mask = 0
         if deck.walls.enabled:
@@ -78,6 +85,7 @@ class Simulation:
         sim.tangent = data.tangent
         sim.fp = data.fp
         sim.ip = data.ip
+        sim.ip[K.IP_FRICTION] = friction_code(sim.tangent, tables.cap)  # the deck's cap
         sim.grid = tuple(int(x) for x in data.ip[K.IP_NX:K.IP_NZ + 1])
         sim.info = np.zeros(2)
         sim.state = data.state
@@ -138,7 +146,7 @@ class Simulation:
     def prime(self):
         """Build lists and compute the forces of the initial state (before the first kick)."""
         self.ip[K.IP_REBUILD] = 1
-        from .precompile import warm_start
+        from .kernels.precompile import warm_start
         warm_start(self._args(self.state))  # a cold kernel cache compiles on two cores
         self._advance(0, resume=2)
         self.primed = True

@@ -252,4 +252,4 @@ def kernel_args(s: "State", t, fp, ip, info) -> tuple:
             s.bpos, s.bvel, s.bomg, s.bfrc, s.btrq, s.brad, s.bmass, s.binvm, s.binvI, s.bmat, s.bxref, s.bdv, s.bdw,
             s.bstart, s.bcand, s.bhist, s.bf, s.bt, s.bdis, s.bacc, s.bovl, s.bold_start, s.bold_cand,
             s.bold_hist, s.mark,
-            t.est, t.ktr, t.alph, t.kmu, t.estw, t.ktrw, t.alphw, t.kmuw, fp, ip, info)
+            t.est, t.ktr, t.alph, t.mu, t.estw, t.ktrw, t.alphw, t.muw, fp, ip, info)

@@ -28,27 +28,18 @@ Conventions
 * Walls: up to 6 axis planes (x-,x+,y-,y+,z-,z+), history per particle and wall.
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
 
-Flags (int array `ip`):  0 nx, 1 ny, 2 nz, 3 use_tangent, 4 use_gravity, 5 wall mask bits,
-6 flags: & 1 MPI ghosts and external rebuild control (rebuild only when ip[8] is set),
-& 2 one thread (the pair pass runs its rows in order, no cross slots), 7 number of rebuilds (counter, updated), 8 force_rebuild, 9 capacity needed
-after LIST_FULL / CAND_FULL, 10 the cells' slowest axis, 11 steps since the last list build (counter),
-12 steps since the adaptive time step last looked at the closing speeds (counter, DT_*).
-Parameters (float array `fp_`): 0 dt, 1 g, 2 skin, 3 cell size, 4..6 grid origin,
-7..9 box lengths, 10 max overlap fraction, 11 the grains' one material + 1 (or 0), 12 the
-deck's skin (the largest the adaptive skin takes; 0: the skin stays fp_[2], see SKIN_*),
-13..18 the adaptive time step (DT_*): 13 the largest dt, safety x the Rayleigh time (0: dt stays
-fp_[0]), 14..16 the prefactors P of dt = P v^(-1/5) (safety x t_Hertz(v) / 5) for grain-grain,
-grain-wall and grain-body contacts, 17 the dt chosen by the last look (under MPI: this rank's
-target, which the engine reduces over the ranks), 18 spare.
+The parameter arrays: `ip` (int) and `fp_` (float), whose slots jit.py names (IP_*, FP_*, with
+a line each); ip[IP_FRICTION] is the friction code (FRICTION_*: off, or the Coulomb limit on the
+elastic or the total normal force).  The batch buffers' fields are named in pairs.py (G_*, O_*).
 """
 from __future__ import annotations
 
 from .jit import (JIT, JITF, _without_nrt, _cycles, OK, LIST_FULL, CAND_FULL, BAD_VALUE, OVERLAP,
     CROSS_FULL, WALL_FULL, DT_CHANGE, NFP, NIP, FP_DT, FP_G, FP_SKIN, FP_CELL, FP_ORIGIN, FP_LX, FP_LY,
     FP_LZ, FP_MAX_OVERLAP, FP_ONE_MATERIAL, FP_SKIN_DECK, FP_DT_MAX, FP_P_GRAIN, FP_P_WALL, FP_P_BODY,
-    FP_DT_NEXT, IP_NX, IP_NY, IP_NZ, IP_TANGENT, IP_GRAVITY, IP_WALLS, IP_FLAGS, IP_REBUILDS, IP_REBUILD,
+    FP_DT_NEXT, IP_NX, IP_NY, IP_NZ, IP_FRICTION, IP_GRAVITY, IP_WALLS, IP_FLAGS, IP_REBUILDS, IP_REBUILD,
     IP_NEED, IP_SLOW_AXIS, IP_SINCE_BUILD, IP_SINCE_DT, ALPHA_NORMAL, ALPHA_PAPER, ALPHA_TANGENT,
-    CAP_ELASTIC, CAP_NORMAL, PACKAGE_STAMP)  # noqa: F401
+    FRICTION_OFF, FRICTION_CAP_ELASTIC, FRICTION_CAP_TOTAL, PACKAGE_STAMP)  # noqa: F401
 from .contact import (_hertz, _contact_py, _contact_inline, _contact)  # noqa: F401
 from .blocks import (nblocks, BALANCE_STEPS, BALANCE_TOL, _block_rows, _cross_slots, _balance)  # noqa: F401
 from .cells import (CUT_SWITCH, cell_axes, _slab, _cell_of, slowest_axis, bin_particles, search_chunks,

@@ -11,7 +11,7 @@ from .jit import ALPHA_NORMAL, ALPHA_TANGENT, JIT, JITF, _without_nrt
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
-                bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, tangent, bovl):
+                bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, fric, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance)."""
     nb = bpos.shape[0]
     for b in range(nb):
@@ -31,7 +31,7 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
                 bf[k, 2] = 0.0
                 bdis[k, 0] = 0.0
                 bdis[k, 1] = 0.0
-                if tangent:
+                if fric:
                     bhist[k, 0] = 0.0
                     bhist[k, 1] = 0.0
                     bhist[k, 2] = 0.0
@@ -57,7 +57,7 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
             uz = vz + bdv[b, 2] - dv[i, 2]
             ci = ri - 0.5 * dn
             cb = rb - 0.5 * dn
-            if tangent:
+            if fric:
                 wx = -cb * bomg[b, 0] - ci * omg[i, 0]
                 wy = -cb * bomg[b, 1] - ci * omg[i, 1]
                 wz = -cb * bomg[b, 2] - ci * omg[i, 2]
@@ -74,24 +74,24 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
             mb_ = bmat[b]
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
                 nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mi_, mb_], ktr[mi_, mb_],
-                alph[mi_, mb_, ALPHA_NORMAL], alph[mi_, mb_, ALPHA_TANGENT], mu[mi_, mb_], dt, bhist, k, tangent)
+                alph[mi_, mb_, ALPHA_NORMAL], alph[mi_, mb_, ALPHA_TANGENT], mu[mi_, mb_], dt, bhist, k, fric)
             bf[k, 0] = fx
             bf[k, 1] = fy
             bf[k, 2] = fz
             bdis[k, 0] = dsn
             bdis[k, 1] = dst
-            if tangent:
+            if fric:
                 bt[k, 0] = ny * gz - nz * gy
                 bt[k, 1] = nz * gx - nx * gz
                 bt[k, 2] = nx * gy - ny * gx
 
 
 @njit(**JIT, no_cpython_wrapper=True)
-def _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent):
+def _kick_bodies(bvel, bomg, bfrc, btrq, binvm, binvI, dt, fric):
     """The closing half kick of the large bodies."""
     for b in range(bvel.shape[0]):
         h = 0.5 * dt * binvm[b]
         for d in range(3):
             bvel[b, d] += h * bfrc[b, d]
-            if tangent:
+            if fric:
                 bomg[b, d] += 0.5 * dt * binvI[b] * btrq[b, d]

@@ -8,7 +8,7 @@ from numba import njit, prange
 
 from .blocks import _cross_slots
 from .jit import (CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN, FP_SKIN,
-    IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_TANGENT, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
+    IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
 
 
 # ----------------------------------------------------------------------------------------
@@ -279,7 +279,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     under a name of its own.
     """
     n = pos.shape[0]
-    tangent = ip[IP_TANGENT] != 0
+    fric = ip[IP_FRICTION] != 0
     ip[IP_SLOW_AXIS] = slowest_axis(pos, fp_, ip)
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
@@ -324,7 +324,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
         return WALL_FULL
     nwo = wnum[0]
     old_wg = wgrain[:nwo].copy()
-    old_wh = whist[:nwo].copy() if tangent else whist[:1].copy()
+    old_wh = whist[:nwo].copy() if fric else whist[:1].copy()
     # keep the pairs that carry a history (in the current indexing) for the transfer: a compact
     # copy made here (serial code) and dropped after, instead of a second pair-sized list kept
     # for the whole run (only touching pairs have a history: the pair pass clears the others)
@@ -332,7 +332,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     # written to entry w, which the next one overwrites if it has no history, hence one entry
     # more than m)
     m = 0
-    if tangent:
+    if fric:
         for k in range(nstart[n]):
             m += 1 if abs(hist[k, 0]) + abs(hist[k, 1]) + abs(hist[k, 2]) > 0.0 else 0
     old_start = np.empty(n + 1, np.int64)
@@ -341,7 +341,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     w = 0
     for i in range(n):
         old_start[i] = w
-        if tangent:
+        if fric:
             for k in range(nstart[i], nstart[i + 1]):
                 h0 = hist[k, 0]
                 h1 = hist[k, 1]
@@ -358,7 +358,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
             bold_start[b] = bstart[b]
         for k in range(nbo):
             bold_cand[k] = bcand[k]
-            if tangent:
+            if fric:
                 bold_hist[k, 0] = bhist[k, 0]
                 bold_hist[k, 1] = bhist[k, 1]
                 bold_hist[k, 2] = bhist[k, 2]
@@ -369,7 +369,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     _permute_vec_(xref, order, tmp)
     _permute_vec_(acc, order, tmp)
     _permute_vec_(dv, order, tmp)
-    if tangent:
+    if fric:
         _permute_vec_(dw, order, tmp)
         _permute_vec_(omg, order, tmp)
         _permute_vec_(trq, order, tmp)
@@ -405,7 +405,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
         scan_pairs_(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstart, nj, over)
     else:
         _copy_rows_(trk, nj, nstart, n)
-    if tangent:
+    if fric:
         _transfer_history_(nstart, nj, hist, old_start, old_j, old_hist, order, n)
     ncross = _cross_slots(nstart, nj, n, bsum, trs, xk, xr)  # (bsum: a row per row block)
     # body candidates in the new indexing, with their history
@@ -423,7 +423,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                     bcand[w] = i
                     w += 1
         bstart[nb] = w
-        if tangent:
+        if fric:
             for b in range(nb):
                 for q in range(bold_start[b], bold_start[b + 1]):
                     mark[bold_cand[q]] = q
@@ -449,7 +449,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
             wslot[a] = w
             wgrain[w] = a
             q = mark[order[a]]
-            if tangent:
+            if fric:
                 for ww in range(6):
                     for d in range(3):
                         whist[w, ww, d] = old_wh[q, ww, d] if q >= 0 else 0.0

@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from .jit import JIT, JITF
+from .jit import FRICTION_CAP_TOTAL, JIT, JITF
 
 
 # wall planes: index -> (axis, side) ; side 0: plane at 0 with normal +axis; side 1: plane at L, normal -axis
@@ -13,7 +13,7 @@ from .jit import JIT, JITF
 
 @njit(inline="always", **JIT)
 def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
-           hx, hy, hz, tangent):
+           hx, hy, hz, fric):
     """Hertz spring-dashpot + Coulomb slider for one contact (docs/model.md eqs. 1-8).
 
     n points from i to j, dn > 0 the overlap.  v: contact-point velocity of j relative to i
@@ -24,7 +24,8 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     alpha: normal dashpot multiplier (eta_n = alpha sqrt(m* k_n)); alpha_t: the tangential one
     times sqrt(k_s / k_n) (tables slot 2), so that eta_s = alpha_t sqrt(m* k_n) = alpha_paper
     sqrt(m* k_s) reuses the normal square root; see physics/contact.py.  h: the tangential
-    spring (the pair's history) before this step.
+    spring (the pair's history) before this step.  fric: the friction code (jit.FRICTION_*): 0, no
+    tangential force; else the Coulomb limit on the elastic or the total normal force.
     Returns the force on i, the tangential force g on i (for torques), the energy dissipated by
     the normal dashpot this step, the work done on the tangential spring-slider this step
     (dissipation = that work minus the change of the stored spring energy, see solver) and the
@@ -45,7 +46,7 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     fx = -fn * nx
     fy = -fn * ny
     fz = -fn * nz
-    if not tangent:
+    if not fric:
         return fx, fy, fz, 0.0, 0.0, 0.0, dis_n, 0.0, hx, hy, hz
     tx = vx - vdot * nx
     ty = vy - vdot * ny
@@ -90,10 +91,10 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     sy = ks * hy
     sz = ks * hz
     s2 = sx * sx + sy * sy + sz * sz
-    # mu < 0 (contact.friction_cap = "normal", solver.Tables.kmu): the limit is |mu| times the
-    # total normal force, dashpot included, as LIGGGHTS and LAMMPS take it; else mu times the
-    # elastic part (the paper, docs/model.md sec. 2)
-    cap = abs(mu) * (fn if mu < 0.0 else fel)
+    # FRICTION_CAP_TOTAL (contact.friction_cap = "normal"): the limit is mu times the total
+    # normal force, dashpot included, as LIGGGHTS and LAMMPS take it; else mu times the elastic
+    # part (the paper, docs/model.md sec. 2)
+    cap = mu * (fn if fric == FRICTION_CAP_TOTAL else fel)
     # the slider: when the spring's force exceeds the limit (the paper's rule: the tangential
     # ELASTIC force against it; LIGGGHTS' too), the spring is rescaled to hold exactly the
     # limit and the force is the limit, no dashpot.  Else the force is spring + dashpot, cut
@@ -124,16 +125,16 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
 
 
 def _contact_py(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,
-                h, k, tangent):
+                h, k, fric):
     """_hertz with the spring kept in row k of h (walls, bodies): the force on i, g, the
     normal dissipation and the tangential work."""
-    if tangent:
+    if fric:
         hx, hy, hz = h[k, 0], h[k, 1], h[k, 2]
     else:
         hx, hy, hz = 0.0, 0.0, 0.0
     fx, fy, fz, gx, gy, gz, dis_n, work_t, hx, hy, hz = _hertz(
-        nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt, hx, hy, hz, tangent)
-    if tangent:
+        nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt, hx, hy, hz, fric)
+    if fric:
         h[k, 0] = hx
         h[k, 1] = hy
         h[k, 2] = hz

@@ -6,7 +6,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .jit import FP_LX, FP_LY, FP_LZ, IP_TANGENT, IP_WALLS, JIT, _without_nrt
+from .jit import FP_LX, FP_LY, FP_LZ, IP_FRICTION, IP_WALLS, JIT, _without_nrt
 
 
 @njit(parallel=True, **JIT)
@@ -35,7 +35,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
     en = 0.0
     et = 0.0
     etw = 0.0
-    tangent = ip[IP_TANGENT] != 0
+    fric = ip[IP_FRICTION] != 0
     cnt = 0
     for i in range(n):
         for k in range(nstart[i], nstart[i + 1]):
@@ -47,7 +47,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 reff = rad[i] * rad[j] / (rad[i] + rad[j])
                 e = est[mat[i], mat[j]]
                 en += 8.0 / 15.0 * e * math.sqrt(reff) * dn ** 2.5
-                if tangent:
+                if fric:
                     ks = ktr[mat[i], mat[j]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
                     et += 0.5 * ks * (hist[k, 0] ** 2 + hist[k, 1] ** 2 + hist[k, 2] ** 2)
     mask = ip[IP_WALLS]
@@ -64,7 +64,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 cw += 1
                 e = estw[mat[i]]
                 en += 8.0 / 15.0 * e * math.sqrt(rad[i]) * dn ** 2.5
-                if tangent:
+                if fric:
                     ks = ktrw[mat[i]] * 4.0 / 3.0 * e * math.sqrt(rad[i] * dn)
                     s = wslot[i]
                     if s >= 0:
@@ -80,7 +80,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 reff = rad[i] * brad[b] / (rad[i] + brad[b])
                 e = est[mat[i], bmat[b]]
                 en += 8.0 / 15.0 * e * math.sqrt(reff) * dn ** 2.5
-                if tangent:
+                if fric:
                     ks = ktr[mat[i], bmat[b]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
                     et += 0.5 * ks * (bhist[k, 0] ** 2 + bhist[k, 1] ** 2 + bhist[k, 2] ** 2)
     return en, et, etw, cnt, cw, cb

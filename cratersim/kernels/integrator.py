@@ -15,7 +15,7 @@ KICK = 2         # the closing half kick alone
 
 
 @njit(parallel=True, **JIT, no_cpython_wrapper=True)
-def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw, acc,
+def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, fric, walls, wslot, fdw, tdw, acc,
               disp2):
     """Velocity Verlet's grain updates, one pass over the grains (one kernel for the three modes
     keeps the compile time down).  The closing kick also books the work of the walls'
@@ -29,12 +29,12 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
     for i in prange(n):
         u = np.uint64(i)  # (unsigned: see pair_forces)
         a = h * invm[u]
-        b = h * invI[u] if tangent else 0.0
+        b = h * invI[u] if fric else 0.0
         if mode != KICK_DRIFT:
             vel[u, 0] += a * frc[u, 0]
             vel[u, 1] += a * frc[u, 1]
             vel[u, 2] += a * frc[u, 2]
-            if tangent:
+            if fric:
                 omg[u, 0] += b * trq[u, 0]
                 omg[u, 1] += b * trq[u, 1]
                 omg[u, 2] += b * trq[u, 2]
@@ -42,7 +42,7 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
             if ws >= 0:
                 us = np.uint64(ws)
                 p = fdw[us, 0] * vel[u, 0] + fdw[us, 1] * vel[u, 1] + fdw[us, 2] * vel[u, 2]
-                if tangent:
+                if fric:
                     p += tdw[us, 0] * omg[u, 0] + tdw[us, 1] * omg[u, 1] + tdw[us, 2] * omg[u, 2]
                 acc[u, 2] -= p * dt
         if mode != KICK:
@@ -55,7 +55,7 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tange
             pos[u, 0] += dt * vel[u, 0]
             pos[u, 1] += dt * vel[u, 1]
             pos[u, 2] += dt * vel[u, 2]
-            if tangent:
+            if fric:
                 dw[u, 0] = b * trq[u, 0]
                 dw[u, 1] = b * trq[u, 1]
                 dw[u, 2] = b * trq[u, 2]

@@ -66,7 +66,7 @@ NIP = 13  # entries of ip
 # ---- the parameter vectors' slots --------------------------------------------------------------
 # fp_ (float64, NFP entries) and ip (int64, NIP entries) carry the deck's values and the loop's
 # counters into the kernels as arguments (module globals would be frozen into numba's cache);
-# the package docstring says what each slot holds.
+# the line beside each slot says what it holds.
 FP_DT = 0            # the time step
 FP_G = 1             # gravity (m/s^2, along -z)
 FP_SKIN = 2          # the Verlet skin now (the adaptive skin moves it)
@@ -87,7 +87,7 @@ FP_DT_NEXT = 17      # the dt its last look chose (under MPI: this rank's target
 IP_NX = 0            # 0..2: the cell counts
 IP_NY = 1
 IP_NZ = 2
-IP_TANGENT = 3       # friction on: tangential springs and torques
+IP_FRICTION = 3      # the friction code (FRICTION_*): 0 off; else tangential springs and torques
 IP_GRAVITY = 4       # gravity on
 IP_WALLS = 5         # the enabled walls' mask bits (x-, x+, y-, y+, floor, lid)
 IP_FLAGS = 6         # & 1: MPI ghosts, lists rebuilt only when IP_REBUILD is set; & 2: one thread
@@ -103,11 +103,13 @@ ALPHA_NORMAL = 0     # the normal dashpot's multiplier (physics.contact.damping_
 ALPHA_PAPER = 1      # the paper's linear-oscillator value (alpha_paper)
 ALPHA_TANGENT = 2    # the tangential one times sqrt(k_s / k_n), as _hertz takes it
 
-# contact.friction_cap rides in the sign of the friction coefficient the kernels take (mu, and
-# physics.tables.Tables.kmu): the Coulomb limit is |mu| times the elastic normal force for mu > 0,
-# times the total normal force (dashpot included) for mu < 0 (_hertz)
-CAP_ELASTIC = 1.0
-CAP_NORMAL = -1.0
+# the friction code, ip[IP_FRICTION], that the contact kernels take as `fric`: no friction (no
+# tangential springs, no torques), or the Coulomb limit mu times the elastic normal force
+# (contact.friction_cap = "elastic", the paper) or times the total one, dashpot included
+# ("normal", as LIGGGHTS and LAMMPS take it)
+FRICTION_OFF = 0
+FRICTION_CAP_ELASTIC = 1
+FRICTION_CAP_TOTAL = 2
 
 
 # ---- the cache key ---------------------------------------------------------------------------

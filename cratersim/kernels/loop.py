@@ -11,7 +11,7 @@ from .cells import (SKIN_LONG, SKIN_MIN, SKIN_SHORT, SKIN_STEP, _copy_rows, _per
     _permute_vec, _transfer_history, rebuild, scan_pairs)
 from .integrator import DT_EVERY, KICK, KICK_DRIFT, KICK_KICK_DRIFT, _closing, _max_of, dt_rule, integrate
 from .jit import (BAD_VALUE, DT_CHANGE, FP_DT, FP_DT_MAX, FP_DT_NEXT, FP_G, FP_MAX_OVERLAP, FP_ONE_MATERIAL,
-    FP_SKIN, FP_SKIN_DECK, IP_FLAGS, IP_GRAVITY, IP_REBUILD, IP_SINCE_BUILD, IP_SINCE_DT, IP_TANGENT,
+    FP_SKIN, FP_SKIN_DECK, IP_FLAGS, IP_GRAVITY, IP_REBUILD, IP_SINCE_BUILD, IP_SINCE_DT, IP_FRICTION,
     IP_WALLS, JIT, OK, OVERLAP, _without_nrt)
 from .pairs import _cross_eval, _pair_block, pair_forces
 from .walls import _wall_slots
@@ -67,7 +67,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
     info receives diagnostics on a stop: [particle index, value].
     """
     dt = fp_[FP_DT]
-    tangent = ip[IP_TANGENT] != 0
+    fric = ip[IP_FRICTION]  # the friction code (FRICTION_*)
     nb = bpos.shape[0]
     half_skin2 = (0.5 * fp_[FP_SKIN]) ** 2
     lim = fp_[FP_MAX_OVERLAP]
@@ -84,16 +84,16 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             mdisp = 0.0
         elif resume == 0:
             mdisp = integrate_(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
-                              xref, dt, tangent, walls, wslot, fdw, tdw, acc, disp2)
+                              xref, dt, fric, walls, wslot, fdw, tdw, acc, disp2)
             if owed:
-                _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
+                _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, fric)
             for b in range(nb):
                 h = 0.5 * dt * binvm[b]
                 for d in range(3):
                     bdv[b, d] = h * bfrc[b, d]
                     bvel[b, d] += bdv[b, d]
                     bpos[b, d] += dt * bvel[b, d]
-                    if tangent:
+                    if fric:
                         bdw[b, d] = 0.5 * dt * binvI[b] * btrq[b, d]
                         bomg[b, d] += bdw[b, d]
         else:
@@ -161,10 +161,10 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         # less per step)
         m = pair_forces_(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj,
                          hist, trs, xk, xr, xc, colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dtf,
-                         tangent, g, (ip[IP_FLAGS] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
+                         fric, g, (ip[IP_FLAGS] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
         if nb > 0:
             body_forces_(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
-                        bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, tangent, bovl)
+                        bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, fric, bovl)
             for b in range(nb):
                 bfrc[b, 0] = 0.0
                 bfrc[b, 1] = 0.0
@@ -181,7 +181,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
                     bfrc[b, 0] -= bf[k, 0]
                     bfrc[b, 1] -= bf[k, 1]
                     bfrc[b, 2] -= bf[k, 2]
-                    if tangent:
+                    if fric:
                         hdn = 0.5 * bovl[k] * rad[i]  # half the overlap
                         ci = rad[i] - hdn
                         cb = rb - hdn
@@ -228,9 +228,9 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
             continue
         # (a mode of plain int type, as in the call above, not a literal)
         closing = KICK if done > 0 else KICK_DRIFT
-        integrate_(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, tangent, walls, wslot, fdw, tdw,
+        integrate_(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, fric, walls, wslot, fdw, tdw,
                   acc, disp2)
-        _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, tangent)
+        _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, fric)
         if m > lim or not (m == m):
             for i in range(pos.shape[0]):
                 if not (ovl[i] <= lim):

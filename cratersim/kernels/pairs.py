@@ -22,59 +22,111 @@ from .jit import ALPHA_NORMAL, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, IP_WALLS, JIT
 # sees that the fields do not overlap, and not a power of two, so that the 33 fields do not share L1 cache sets.
 BATCH = 256  # lanes of a batch (touching pairs, cross pairs included), summed by one flush
 BST = 264
-NGF = 33  # gathered fields: d (3), ri, rj, mi, mj, v (3), u (3), w_i (3), w_j (3), dw_i (3),
-#           dw_j (3), est, ktr, alpha_n, alpha_t, mu, history (3)
-NOF = 14  # results: force on i (3), n x g (3), ci, cj, dissipation normal, tangential,
-#           overlap / smaller radius, history (3) (the xc columns, then the history)
+# a batch's gathered fields, G[f * BST + q] for lane q: the distance vector d (j minus i), the
+# radii, the masses, the relative velocity at the half step v and the full step u (j minus i),
+# the spins w and their half-kicks dw of i and j, the pair's constants (E*, k_s/k_n, the damping
+# multipliers jit.ALPHA_NORMAL and ALPHA_TANGENT, mu) and the tangential spring h (the history)
+G_DX = 0
+G_DY = 1
+G_DZ = 2
+G_RI = 3
+G_RJ = 4
+G_MI = 5
+G_MJ = 6
+G_VX = 7
+G_VY = 8
+G_VZ = 9
+G_UX = 10
+G_UY = 11
+G_UZ = 12
+G_WIX = 13
+G_WIY = 14
+G_WIZ = 15
+G_WJX = 16
+G_WJY = 17
+G_WJZ = 18
+G_DWIX = 19
+G_DWIY = 20
+G_DWIZ = 21
+G_DWJX = 22
+G_DWJY = 23
+G_DWJZ = 24
+G_EST = 25
+G_KTR = 26
+G_ALPHA_N = 27
+G_ALPHA_T = 28
+G_MU = 29
+G_HX = 30
+G_HY = 31
+G_HZ = 32
+NGF = 33
+# its results, O[f * BST + q] (the cross pairs' slot columns of xc in the same order): the force
+# on i, n x g (g the tangential force on i, for the torques), the lever arms ci and cj, the normal
+# dashpot's dissipation and the tangential work of the step, overlap / smaller radius, the new h
+O_FX = 0
+O_FY = 1
+O_FZ = 2
+O_NGX = 3
+O_NGY = 4
+O_NGZ = 5
+O_CI = 6
+O_CJ = 7
+O_DIS_N = 8
+O_WORK_T = 9
+O_OVER = 10
+O_HX = 11
+O_HY = 12
+O_HZ = 13
+NOF = 14
 
 
 @njit(inline="always", **JITF)
-def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
+def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one):
     """Lane q of a batch: the pair of grains i and j (unsigned indices; the distance vector and
     the history are written by the walk, which has them).  one >= 0: every grain is of material
     one, whose constants _one_material put in every lane."""
-    G[3 * BST + q] = rad[i]
-    G[4 * BST + q] = rad[j]
-    G[5 * BST + q] = mass[i]
-    G[6 * BST + q] = mass[j]
+    G[G_RI * BST + q] = rad[i]
+    G[G_RJ * BST + q] = rad[j]
+    G[G_MI * BST + q] = mass[i]
+    G[G_MJ * BST + q] = mass[j]
     vx = vel[j, 0] - vel[i, 0]
     vy = vel[j, 1] - vel[i, 1]
     vz = vel[j, 2] - vel[i, 2]
-    G[7 * BST + q] = vx
-    G[8 * BST + q] = vy
-    G[9 * BST + q] = vz
-    G[10 * BST + q] = vx + dv[j, 0] - dv[i, 0]
-    G[11 * BST + q] = vy + dv[j, 1] - dv[i, 1]
-    G[12 * BST + q] = vz + dv[j, 2] - dv[i, 2]
+    G[G_VX * BST + q] = vx
+    G[G_VY * BST + q] = vy
+    G[G_VZ * BST + q] = vz
+    G[G_UX * BST + q] = vx + dv[j, 0] - dv[i, 0]
+    G[G_UY * BST + q] = vy + dv[j, 1] - dv[i, 1]
+    G[G_UZ * BST + q] = vz + dv[j, 2] - dv[i, 2]
     if one < 0:
         a = np.uint64(mat[i])
         b = np.uint64(mat[j])
-        G[25 * BST + q] = est[a, b]
-        G[26 * BST + q] = ktr[a, b]
-        G[27 * BST + q] = alph[a, b, ALPHA_NORMAL]
-        G[28 * BST + q] = alph[a, b, ALPHA_TANGENT]
-        G[29 * BST + q] = mu[a, b]
-    if tangent:
-        G[13 * BST + q] = omg[i, 0]
-        G[14 * BST + q] = omg[i, 1]
-        G[15 * BST + q] = omg[i, 2]
-        G[16 * BST + q] = omg[j, 0]
-        G[17 * BST + q] = omg[j, 1]
-        G[18 * BST + q] = omg[j, 2]
-        G[19 * BST + q] = dw[i, 0]
-        G[20 * BST + q] = dw[i, 1]
-        G[21 * BST + q] = dw[i, 2]
-        G[22 * BST + q] = dw[j, 0]
-        G[23 * BST + q] = dw[j, 1]
-        G[24 * BST + q] = dw[j, 2]
+        G[G_EST * BST + q] = est[a, b]
+        G[G_KTR * BST + q] = ktr[a, b]
+        G[G_ALPHA_N * BST + q] = alph[a, b, ALPHA_NORMAL]
+        G[G_ALPHA_T * BST + q] = alph[a, b, ALPHA_TANGENT]
+        G[G_MU * BST + q] = mu[a, b]
+    if fric:
+        G[G_WIX * BST + q] = omg[i, 0]
+        G[G_WIY * BST + q] = omg[i, 1]
+        G[G_WIZ * BST + q] = omg[i, 2]
+        G[G_WJX * BST + q] = omg[j, 0]
+        G[G_WJY * BST + q] = omg[j, 1]
+        G[G_WJZ * BST + q] = omg[j, 2]
+        G[G_DWIX * BST + q] = dw[i, 0]
+        G[G_DWIY * BST + q] = dw[i, 1]
+        G[G_DWIZ * BST + q] = dw[i, 2]
+        G[G_DWJX * BST + q] = dw[j, 0]
+        G[G_DWJY * BST + q] = dw[j, 1]
+        G[G_DWJZ * BST + q] = dw[j, 2]
 
 
 @njit(inline="always", **JITF)
 def _put_lane(G, E, ul, dx, dy, dz, tag, i, j):
     """Lane ul of a batch: the distance vector, the pair (or slot) tag and the grains i, j."""
-    G[ul] = dx
-    G[BST + ul] = dy
-    G[2 * BST + ul] = dz
+    G[G_DX * BST + ul] = dx
+    G[G_DY * BST + ul] = dy
+    G[G_DZ * BST + ul] = dz
     E[0, ul] = tag
     E[1, ul] = i
     E[2, ul] = j
@@ -84,9 +136,9 @@ def _put_lane(G, E, ul, dx, dy, dz, tag, i, j):
 def _peek_history(G, ul, hist, k):
     """The history of pair k into lane ul, read only (a cross pair: both its blocks read it during
     the pass; pair_forces writes it, new or cleared, after)."""
-    G[30 * BST + ul] = hist[k, 0]
-    G[31 * BST + ul] = hist[k, 1]
-    G[32 * BST + ul] = hist[k, 2]
+    G[G_HX * BST + ul] = hist[k, 0]
+    G[G_HY * BST + ul] = hist[k, 1]
+    G[G_HZ * BST + ul] = hist[k, 2]
 
 
 @njit(inline="always", **JITF)
@@ -106,15 +158,15 @@ def _one_material(G, one, est, ktr, alph, mu):
     if one >= 0:
         a = np.uint64(one)
         for q in range(BATCH):
-            G[25 * BST + q] = est[a, a]
-            G[26 * BST + q] = ktr[a, a]
-            G[27 * BST + q] = alph[a, a, ALPHA_NORMAL]
-            G[28 * BST + q] = alph[a, a, ALPHA_TANGENT]
-            G[29 * BST + q] = mu[a, a]
+            G[G_EST * BST + q] = est[a, a]
+            G[G_KTR * BST + q] = ktr[a, a]
+            G[G_ALPHA_N * BST + q] = alph[a, a, ALPHA_NORMAL]
+            G[G_ALPHA_T * BST + q] = alph[a, a, ALPHA_TANGENT]
+            G[G_MU * BST + q] = mu[a, a]
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
-def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one):
+def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one):
     """Gather lanes 0..m-1 (E[1, q], E[2, q]: the grains i and j of lane q)."""
     # two loops, each with its own constant: a branch on `one` inside the one loop made the
     # gather slower on both paths
@@ -122,27 +174,27 @@ def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangen
         for q in range(m):
             uq = np.uint64(q)
             _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
-                    alph, mu, tangent, -1)
+                    alph, mu, fric, -1)
     else:
         for q in range(m):
             uq = np.uint64(q)
             _gather(G, uq, np.uint64(E[1, uq]), np.uint64(E[2, uq]), vel, omg, dv, dw, rad, mass, mat, est, ktr,
-                    alph, mu, tangent, 0)
+                    alph, mu, fric, 0)
 
 
 @njit(**JITF, no_cpython_wrapper=True)
-def _batch(m, G, O, dt, tangent):
+def _batch(m, G, O, dt, fric):
     """Evaluate lanes 0..m-1 of a gathered batch G into O (fields: NGF, NOF).  One contact
     point in the middle of the overlap: lever arms ci + cj = distance, so that contact moments
     balance and angular momentum is conserved."""
     for q in range(m):
-        dx = G[q]
-        dy = G[BST + q]
-        dz = G[2 * BST + q]
-        ri = G[3 * BST + q]
-        rj = G[4 * BST + q]
-        mi = G[5 * BST + q]
-        mj = G[6 * BST + q]
+        dx = G[G_DX * BST + q]
+        dy = G[G_DY * BST + q]
+        dz = G[G_DZ * BST + q]
+        ri = G[G_RI * BST + q]
+        rj = G[G_RJ * BST + q]
+        mi = G[G_MI * BST + q]
+        mj = G[G_MJ * BST + q]
         rs = ri + rj
         dist = math.sqrt(dx * dx + dy * dy + dz * dz)
         inv = 1.0 / dist
@@ -153,68 +205,68 @@ def _batch(m, G, O, dt, tangent):
         r_over = dn / min(ri, rj)
         reff = ri * rj / rs
         meff = mi * mj / (mi + mj)
-        vx = G[7 * BST + q]
-        vy = G[8 * BST + q]
-        vz = G[9 * BST + q]
-        ux = G[10 * BST + q]
-        uy = G[11 * BST + q]
-        uz = G[12 * BST + q]
+        vx = G[G_VX * BST + q]
+        vy = G[G_VY * BST + q]
+        vz = G[G_VZ * BST + q]
+        ux = G[G_UX * BST + q]
+        uy = G[G_UY * BST + q]
+        uz = G[G_UZ * BST + q]
         ci = ri - 0.5 * dn
         cj = rj - 0.5 * dn
         hx = 0.0
         hy = 0.0
         hz = 0.0
-        if tangent:
+        if fric:
             # contact point velocities: i at +ci n, j at -cj n
-            wx = -cj * G[16 * BST + q] - ci * G[13 * BST + q]
-            wy = -cj * G[17 * BST + q] - ci * G[14 * BST + q]
-            wz = -cj * G[18 * BST + q] - ci * G[15 * BST + q]
+            wx = -cj * G[G_WJX * BST + q] - ci * G[G_WIX * BST + q]
+            wy = -cj * G[G_WJY * BST + q] - ci * G[G_WIY * BST + q]
+            wz = -cj * G[G_WJZ * BST + q] - ci * G[G_WIZ * BST + q]
             vx += wy * nz - wz * ny
             vy += wz * nx - wx * nz
             vz += wx * ny - wy * nx
-            wx -= cj * G[22 * BST + q] + ci * G[19 * BST + q]
-            wy -= cj * G[23 * BST + q] + ci * G[20 * BST + q]
-            wz -= cj * G[24 * BST + q] + ci * G[21 * BST + q]
+            wx -= cj * G[G_DWJX * BST + q] + ci * G[G_DWIX * BST + q]
+            wy -= cj * G[G_DWJY * BST + q] + ci * G[G_DWIY * BST + q]
+            wz -= cj * G[G_DWJZ * BST + q] + ci * G[G_DWIZ * BST + q]
             ux += wy * nz - wz * ny
             uy += wz * nx - wx * nz
             uz += wx * ny - wy * nx
-            hx = G[30 * BST + q]
-            hy = G[31 * BST + q]
-            hz = G[32 * BST + q]
+            hx = G[G_HX * BST + q]
+            hy = G[G_HY * BST + q]
+            hz = G[G_HZ * BST + q]
         fx, fy, fz, gx, gy, gz, dsn, dst, hx, hy, hz = _hertz(
-            nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, G[25 * BST + q], G[26 * BST + q],
-            G[27 * BST + q], G[28 * BST + q], G[29 * BST + q], dt, hx, hy, hz, tangent)
-        O[q] = fx
-        O[BST + q] = fy
-        O[2 * BST + q] = fz
-        O[3 * BST + q] = ny * gz - nz * gy
-        O[4 * BST + q] = nz * gx - nx * gz
-        O[5 * BST + q] = nx * gy - ny * gx
-        O[6 * BST + q] = ci
-        O[7 * BST + q] = cj
-        O[8 * BST + q] = dsn
-        O[9 * BST + q] = dst
-        O[10 * BST + q] = r_over
-        O[11 * BST + q] = hx
-        O[12 * BST + q] = hy
-        O[13 * BST + q] = hz
+            nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, G[G_EST * BST + q], G[G_KTR * BST + q],
+            G[G_ALPHA_N * BST + q], G[G_ALPHA_T * BST + q], G[G_MU * BST + q], dt, hx, hy, hz, fric)
+        O[O_FX * BST + q] = fx
+        O[O_FY * BST + q] = fy
+        O[O_FZ * BST + q] = fz
+        O[O_NGX * BST + q] = ny * gz - nz * gy
+        O[O_NGY * BST + q] = nz * gx - nx * gz
+        O[O_NGZ * BST + q] = nx * gy - ny * gx
+        O[O_CI * BST + q] = ci
+        O[O_CJ * BST + q] = cj
+        O[O_DIS_N * BST + q] = dsn
+        O[O_WORK_T * BST + q] = dst
+        O[O_OVER * BST + q] = r_over
+        O[O_HX * BST + q] = hx
+        O[O_HY * BST + q] = hy
+        O[O_HZ * BST + q] = hz
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
-def _xflush(m, G, O, E, xc, dt, tangent):
+def _xflush(m, G, O, E, xc, dt, fric):
     """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots, the new
     history too (columns 11-13: the pair's row block reads hist meanwhile; pair_forces copies
     it back after the pass)."""
-    _batch(m, G, O, dt, tangent)
+    _batch(m, G, O, dt, fric)
     for q in range(m):
         s = np.uint64(E[0, q])
-        for c in range(14 if tangent else 11):
+        for c in range(NOF if fric else O_HX):
             xc[s, c] = O[c * BST + q]
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr, alph, mu, dt,
-                tangent, one):
+                fric, one):
     """The cross pairs of slots s0..s1-1 (their j in this row block, their row i in an earlier
     one) into their slots of xc (column 10 = -1: the pair does not touch), in batches, for the
     block's column sums (pair_forces).  The row's block evaluates the same pairs from the same
@@ -233,20 +285,20 @@ def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist
         rs = rad[i] + rad[j]
         ul = np.uint64(m)
         _put_lane(G, E, ul, dx, dy, dz, s, i, j)
-        if tangent:
+        if fric:
             _peek_history(G, ul, hist, k)
-        xc[us, 10] = -1.0
+        xc[us, O_OVER] = -1.0
         m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
         if m == BATCH:
-            _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-            _xflush(m, G, O, E, xc, dt, tangent)
+            _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
+            _xflush(m, G, O, E, xc, dt, fric)
             m = np.int64(0)
-    _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-    _xflush(m, G, O, E, xc, dt, tangent)
+    _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
+    _xflush(m, G, O, E, xc, dt, fric)
 
 
 @njit(**JITF, no_cpython_wrapper=True)
-def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts):
+def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, fric, ghosts):
     """Sum a batch into the rows and columns of the pair pass (pair_forces), in lane order:
     evaluate the nl lanes (E[0, q]: the pair, or -1 for a cross pair, E[1, q], E[2, q]: the
     grains i and j), add them, and write the histories back (a cross pair adds to its row
@@ -254,7 +306,7 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
     cur..upto-1 are complete after this one and get their totals; the open row's partial sums
     stay in R.  Returns upto."""
     if nl > 0:
-        _batch(nl, G, O, dt, tangent)
+        _batch(nl, G, O, dt, fric)
     fxi = R[0]
     fyi = R[1]
     fzi = R[2]
@@ -273,7 +325,7 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
             frc[u, 0] = fxi + colf[u, 0]
             frc[u, 1] = fyi + colf[u, 1]
             frc[u, 2] = (fzi - mass[u] * g) + colf[u, 2]
-            if tangent:
+            if fric:
                 trq[u, 0] = txi + colt[u, 0]
                 trq[u, 1] = tyi + colt[u, 1]
                 trq[u, 2] = tzi + colt[u, 2]
@@ -294,29 +346,29 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
             break
         k = E[0, q]
         uj = np.uint64(E[2, q])
-        fx = O[q]
-        fy = O[BST + q]
-        fz = O[2 * BST + q]
-        cx = O[3 * BST + q]
-        cy = O[4 * BST + q]
-        cz = O[5 * BST + q]
-        ci = O[6 * BST + q]
-        dsn = O[8 * BST + q]
-        dst = O[9 * BST + q]
-        r_over = O[10 * BST + q]
+        fx = O[O_FX * BST + q]
+        fy = O[O_FY * BST + q]
+        fz = O[O_FZ * BST + q]
+        cx = O[O_NGX * BST + q]
+        cy = O[O_NGY * BST + q]
+        cz = O[O_NGZ * BST + q]
+        ci = O[O_CI * BST + q]
+        dsn = O[O_DIS_N * BST + q]
+        dst = O[O_WORK_T * BST + q]
+        r_over = O[O_OVER * BST + q]
         if k >= 0:
             colf[uj, 0] -= fx
             colf[uj, 1] -= fy
             colf[uj, 2] -= fz
-            if tangent:
-                cj = O[7 * BST + q]
+            if fric:
+                cj = O[O_CJ * BST + q]
                 colt[uj, 0] += cj * cx  # the torque on j
                 colt[uj, 1] += cj * cy
                 colt[uj, 2] += cj * cz
                 uk = np.uint64(k)
-                hist[uk, 0] = O[11 * BST + q]
-                hist[uk, 1] = O[12 * BST + q]
-                hist[uk, 2] = O[13 * BST + q]
+                hist[uk, 0] = O[O_HX * BST + q]
+                hist[uk, 1] = O[O_HY * BST + q]
+                hist[uk, 2] = O[O_HZ * BST + q]
         fxi += fx
         fyi += fy
         fzi += fz
@@ -330,7 +382,7 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
                 dst *= 0.5 * w
         dis_n += dsn
         dis_t += dst
-        if tangent:
+        if fric:
             txi += ci * cx
             tyi += ci * cy
             tzi += ci * cz
@@ -348,7 +400,7 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own,
-                nstart, nj, hist, trs, xk, xr, xc, colf, colt, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts,
+                nstart, nj, hist, trs, xk, xr, xc, colf, colt, acc, ovl, est, ktr, alph, mu, dt, fric, g, ghosts,
                 direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
     """One row block of the pair pass (pair_forces): rows lo..hi-1, with the block's batch buffers
     G, O, E and its sums R (= bsum[blk]).  pair_forces runs the blocks in its parallel loop and
@@ -362,7 +414,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     if not direct:
         # the cross pairs into this block's columns (rows of earlier blocks) into their slots
         _cross_eval_(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
-                    alph, mu, dt, tangent, one)
+                    alph, mu, dt, fric, one)
     for j in range(lo, hi):
         fx = 0.0
         fy = 0.0
@@ -373,18 +425,18 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
         if not direct:
             for q in range(trs[j], trs[j + 1]):
                 uq = np.uint64(q)
-                if xc[uq, 10] >= 0.0:
-                    fx -= xc[uq, 0]
-                    fy -= xc[uq, 1]
-                    fz -= xc[uq, 2]
-                    if tangent:
-                        tx += xc[uq, 7] * xc[uq, 3]
-                        ty += xc[uq, 7] * xc[uq, 4]
-                        tz += xc[uq, 7] * xc[uq, 5]
+                if xc[uq, O_OVER] >= 0.0:
+                    fx -= xc[uq, O_FX]
+                    fy -= xc[uq, O_FY]
+                    fz -= xc[uq, O_FZ]
+                    if fric:
+                        tx += xc[uq, O_CJ] * xc[uq, O_NGX]
+                        ty += xc[uq, O_CJ] * xc[uq, O_NGY]
+                        tz += xc[uq, O_CJ] * xc[uq, O_NGZ]
         colf[j, 0] = fx
         colf[j, 1] = fy
         colf[j, 2] = fz
-        if tangent:
+        if fric:
             colt[j, 0] = tx
             colt[j, 1] = ty
             colt[j, 2] = tz
@@ -415,26 +467,26 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
             rs = ri + rad[uj]
             ul = np.uint64(nl)
             _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
-            if tangent:
+            if fric:
                 if j < hi:
                     _take_history(G, ul, hist, uk)
                 else:
                     _peek_history(G, ul, hist, uk)
             nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
             if nl == BATCH:
-                _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
+                _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
                 cur = _flush(nl, cur, i, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g,
-                             tangent, ghosts)
+                             fric, ghosts)
                 nl = np.int64(0)
-    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, tangent, one)
-    _flush(nl, cur, hi, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, tangent, ghosts)
+    _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
+    _flush(nl, cur, hi, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, fric, ghosts)
     # the rows' forces are complete: their wall contacts (the slots of grains lo..hi-1, in
     # grain order), then the block's largest overlap
     if ip[IP_WALLS] != 0:
         nw = wnum[0]
         _wall_slots_(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
                     frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[IP_WALLS], fp_[FP_LX], fp_[FP_LY], fp_[FP_LZ], estw,
-                    ktrw, alphw, muw, dt, tangent)
+                    ktrw, alphw, muw, dt, fric)
     mb = 0.0
     for i in range(lo, hi):
         mb = max(mb, ovl[np.uint64(i)])
@@ -448,7 +500,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
 @njit(parallel=True, **_without_nrt(), **JITF, no_cpython_wrapper=True)
 def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs,
                 xk, xr, xc,
-                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, tangent, g, ghosts, direct,
+                colf, colt, batg, bato, bent, bsum, acc, ovl, est, ktr, alph, mu, dt, fric, g, ghosts, direct,
                 one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw):
     """The pair pass: sets the force on each row owner i to its weight plus its pairs' forces
     (this is where forces are zeroed), and adds each pair's reaction to j's column sum.
@@ -491,21 +543,21 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
         lo, hi = (0, n) if direct else _block_rows(bsum, n, blk)
         _pair_block_(_cross_eval_, _wall_slots_, lo, hi, batg[blk], bato[blk], bent[blk], bsum[blk], pos, vel, omg, dv,
                      dw, frc, trq, rad, mass, mat, own, nstart, nj, hist, trs, xk, xr, xc, colf, colt, acc, ovl, est, ktr,
-                     alph, mu, dt, tangent, g, ghosts, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw,
+                     alph, mu, dt, fric, g, ghosts, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw,
                      alphw, muw)
     m = 0.0
     for blk in range(nb):
         m = max(m, bsum[blk, 9])
-    if tangent and not direct:
+    if fric != 0 and not direct:
         # the cross pairs' histories (read-only during the pass): a touching pair's new one from
         # its slot, cleared for one that does not touch (as _take_history leaves it)
         for q in range(trs[n]):
             uq = np.uint64(q)
             k = np.uint64(xk[uq])
-            t = xc[uq, 10] >= 0.0
-            hist[k, 0] = xc[uq, 11] if t else 0.0
-            hist[k, 1] = xc[uq, 12] if t else 0.0
-            hist[k, 2] = xc[uq, 13] if t else 0.0
+            t = xc[uq, O_OVER] >= 0.0
+            hist[k, 0] = xc[uq, O_HX] if t else 0.0
+            hist[k, 1] = xc[uq, O_HY] if t else 0.0
+            hist[k, 2] = xc[uq, O_HZ] if t else 0.0
     if not direct and bsum[nb - 1, 13] >= BALANCE_STEPS:
         # (after the histories' copy back: that reads the cross slots of this pass)
         _balance(nstart, nj, n, bsum, trs, xk, xr)

@@ -12,7 +12,7 @@ from .jit import ALPHA_NORMAL, ALPHA_TANGENT, JITF, _without_nrt
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, mask,
-                Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, tangent):
+                Lx, Ly, Lz, estw, ktrw, alphw, muw, dt, fric):
     """Grain-wall contacts of the wall slots lo..hi-1 (called by pair_forces for each row block's
     grains).  A grain has a slot when it was within reach of a wall at the last list build: no
     other grain can touch one before the next build.  A slot writes only its own grain's rows.
@@ -24,14 +24,14 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
         mi = mass[i]
         m = mat[i]
         hrow = whist[0]
-        if tangent:
+        if fric:
             hrow = whist[s]
         # the wall force less its elastic normal part, and its torque: their work is booked
         # after the kick, with the full-step velocity (stable for strong wall dashpots)
         fdw[s, 0] = 0.0
         fdw[s, 1] = 0.0
         fdw[s, 2] = 0.0
-        if tangent:
+        if fric:
             tdw[s, 0] = 0.0
             tdw[s, 1] = 0.0
             tdw[s, 2] = 0.0
@@ -47,7 +47,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                 gap = (Lx if ax == 0 else (Ly if ax == 1 else Lz)) - x
             dn = ri - gap
             if dn <= 0.0:
-                if tangent:
+                if fric:
                     whist[s, w, 0] = 0.0
                     whist[s, w, 1] = 0.0
                     whist[s, w, 2] = 0.0
@@ -72,7 +72,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
             uy = vy - dv[i, 1]
             uz = vz - dv[i, 2]
             ci = ri - dn  # the contact point lies on the wall plane
-            if tangent:
+            if fric:
                 wx = -ci * omg[i, 0]
                 wy = -ci * omg[i, 1]
                 wz = -ci * omg[i, 2]
@@ -87,7 +87,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                 uz += wx * ny - wy * nx
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact_inline(
                 nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, ALPHA_NORMAL], alphw[m, ALPHA_TANGENT], muw[m], dt,
-                hrow, w, tangent)
+                hrow, w, fric)
             frc[i, 0] += fx
             frc[i, 1] += fy
             frc[i, 2] += fz
@@ -95,7 +95,7 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
             fdw[s, 0] += fx + fel * nx
             fdw[s, 1] += fy + fel * ny
             fdw[s, 2] += fz + fel * nz
-            if tangent:
+            if fric:
                 tx_ = ci * (ny * gz - nz * gy)
                 ty_ = ci * (nz * gx - nx * gz)
                 tz_ = ci * (nx * gy - ny * gx)

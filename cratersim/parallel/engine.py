@@ -35,7 +35,7 @@ from numba import njit
 
 from .. import kernels as K
 from ..errors import StabilityError
-from ..precompile import bound_advance, bound_kernel
+from ..kernels.precompile import bound_advance, bound_kernel
 from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State, grow_for, kernel_args
 from .decomp import Decomposition
 
@@ -225,7 +225,7 @@ class Engine:
         self.fp[K.FP_G] = sim.fp[K.FP_G]
         self.fp[K.FP_MAX_OVERLAP] = sim.fp[K.FP_MAX_OVERLAP]
         self.fp[K.FP_DT_MAX:K.FP_P_BODY + 1] = sim.fp[K.FP_DT_MAX:K.FP_P_BODY + 1]  # the adaptive time step's limits (kernels.DT_*)
-        self.ip[K.IP_TANGENT:K.IP_WALLS + 1] = sim.ip[K.IP_TANGENT:K.IP_WALLS + 1]
+        self.ip[K.IP_FRICTION:K.IP_WALLS + 1] = sim.ip[K.IP_FRICTION:K.IP_WALLS + 1]
         self.ip[K.IP_SINCE_DT] = sim.ip[K.IP_SINCE_DT]  # its step counter
 
     # -- building the local state ----------------------------------------------------------

@@ -38,14 +38,7 @@ class Tables:
     e_pair: np.ndarray
     e_wall: float
     damping: str
-    cap: str = "elastic"  # contact.friction_cap
-    kmu: np.ndarray | None = None   # mu as the kernels take it: -mu where the cap is on the total
-    kmuw: np.ndarray | None = None  # normal force (kernels._hertz), mu where on the elastic part
-
-    def __post_init__(self):
-        sign = -1.0 if self.cap == "normal" else 1.0
-        self.kmu = sign * self.mu
-        self.kmuw = sign * self.muw
+    cap: str = "elastic"  # contact.friction_cap (the kernels' friction code: solver.friction_code)
 
 
 def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tables:

@@ -1,5 +1,5 @@
 """Cold start: with an empty kernel cache the list rebuild and the time loop are compiled by a
-helper process while this one compiles the force kernels (cratersim/precompile.py)."""
+helper process while this one compiles the force kernels (cratersim/kernels/precompile.py)."""
 import os
 import subprocess
 import sys
@@ -13,7 +13,8 @@ import sys
 sys.path.insert(0, {str(HERE.parent)!r})  # tests/: a subprocess, outside pytest's path
 import numpy as np
 from helpers.scenes import make_deck, make_simulation, cloud
-from cratersim import kernels as K, precompile
+from cratersim import kernels as K
+from cratersim.kernels import precompile
 cold = precompile._cold()
 pos, rad, vel, omg = cloud(3, 1e-3, 0.1, 0.97, 0.2, 3, centre=(0.005, 0.005, 0.005))
 deck = make_deck(radius=1e-3, count=len(rad), box=(0.01, 0.01, 0.02), restitution=0.5, friction=0.5,
@@ -73,14 +74,14 @@ def test_time_loop_compiles_without_numbas_experimental_notice(tmp_path):
 
     import numpy as np
     from helpers.scenes import make_deck, make_simulation, cloud
-    from cratersim import precompile
+    from cratersim.kernels import precompile
     pos, rad, vel, omg = cloud(2, 1e-3, 0.1, 0.97, 0.2, 3, centre=(0.005, 0.005, 0.005))
     deck = make_deck(radius=1e-3, count=len(rad), box=(0.01, 0.01, 0.02), restitution=0.5, friction=0.5,
                      walls=True, g=9.8, radius_spread=0.1)
     sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
     arrays = precompile._arrays(sim._args(sim.state))
     tiny = {k: np.zeros((1,) * v.ndim, v.dtype) for k, v in arrays.items()}
-    code = ("import pickle, sys; from cratersim import precompile as P; "
+    code = ("import pickle, sys; from cratersim.kernels import precompile as P; "
             "P._compile(['advance'], pickle.loads(sys.stdin.buffer.read()))")
     e = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "cache"), PYTHONWARNINGS="default")
     r = subprocess.run([sys.executable, "-c", code], input=pickle.dumps(tiny), capture_output=True, env=e,
@@ -99,7 +100,8 @@ def test_python_copy_of_a_kernel_without_a_python_wrapper():
     copy under the kernel's name would overwrite the kernel's entries (and load a wrapper-less
     one)."""
     import numpy as np
-    from cratersim import kernels as K, precompile
+    from cratersim import kernels as K
+    from cratersim.kernels import precompile
     assert precompile.python_kernel("advance") is K.advance
     assert K.integrate.targetoptions.get("no_cpython_wrapper")
     assert K.rebuild.targetoptions.get("no_cpython_wrapper")

@@ -50,19 +50,18 @@ def test_near_wall():
     assert not K._near_wall.py_func(0.01, 0.01, 0.049, 0.002, 0b011111, *L)  # no lid
 
 
-def _hertz_args(dn, vt=0.0, mu=0.5, tangent=True, h=(0.0, 0.0, 0.0)):
+def _hertz_args(dn, vt=0.0, mu=0.5, fric=K.FRICTION_CAP_ELASTIC, h=(0.0, 0.0, 0.0)):
     est, reff, meff, ktr, dt = 1e9, 0.5e-3, 1e-5, 0.8, 1e-7
     # n along x, j approaching i at 0.1 m/s, sliding along y at vt
     return (1.0, 0.0, 0.0, dn, reff, meff, -0.1, vt, 0.0, -0.1, vt, 0.0, est, ktr, 0.3, 0.2, mu, dt,
-            h[0], h[1], h[2], tangent), (est, reff)
+            h[0], h[1], h[2], fric), (est, reff)
 
 
-@pytest.mark.parametrize("tangent", [False, True])
-@pytest.mark.parametrize("mu", [0.5, -0.5])
-def test_hertz_as_python_and_compiled(tangent, mu):
+@pytest.mark.parametrize("fric", [K.FRICTION_OFF, K.FRICTION_CAP_ELASTIC, K.FRICTION_CAP_TOTAL])
+def test_hertz_as_python_and_compiled(fric):
     for dn in (1e-7, 1e-6, 1e-5):  # touching: the pair pass calls it for overlapping pairs only
         for vt in (0.0, 0.3):
-            args, _ = _hertz_args(dn, vt, mu, tangent, h=(0.0, 2e-7, 0.0))
+            args, _ = _hertz_args(dn, vt, 0.5, fric, h=(0.0, 2e-7, 0.0))
             got = K._hertz(*args)
             ref = K._hertz.py_func(*args)
             assert np.allclose(got, ref, rtol=1e-13, atol=0.0), (got, ref)
@@ -71,7 +70,7 @@ def test_hertz_as_python_and_compiled(tangent, mu):
 def test_hertz_normal_force_is_the_closed_form():
     """No motion: f = (4/3) E* sqrt(R*) d^(3/2) along -n on i (n points from i to j)."""
     dn = 1e-5
-    args, (est, reff) = _hertz_args(dn, tangent=False)
+    args, (est, reff) = _hertz_args(dn, fric=K.FRICTION_OFF)
     args = list(args)
     args[6:12] = [0.0] * 6  # at rest
     fx = K._hertz.py_func(*args)[0]
@@ -79,16 +78,19 @@ def test_hertz_normal_force_is_the_closed_form():
 
 
 def test_hertz_slider_caps_the_tangential_force():
-    """A stretched spring slides: |g| at most |mu| times the elastic normal force (mu > 0) or
-    the total normal force (mu < 0, contact.friction_cap = "normal")."""
-    dn = 1e-5
-    for mu in (0.5, -0.5):
-        args, (est, reff) = _hertz_args(dn, vt=0.3, mu=mu, h=(0.0, 1e-3, 0.0))
+    """A stretched spring slides: |g| at most mu times the elastic normal force
+    (FRICTION_CAP_ELASTIC) or the total normal force (FRICTION_CAP_TOTAL, contact.friction_cap =
+    "normal"); the two differ here, as the dashpot pushes (the pair approaches)."""
+    dn, mu = 1e-5, 0.5
+    f_el = 4.0 / 3.0 * 1e9 * math.sqrt(0.5e-3) * dn ** 1.5
+    caps = {}
+    for fric in (K.FRICTION_CAP_ELASTIC, K.FRICTION_CAP_TOTAL):
+        args, (est, reff) = _hertz_args(dn, vt=0.3, mu=mu, fric=fric, h=(0.0, 1e-3, 0.0))
         fx, fy, fz, gx, gy, gz = K._hertz.py_func(*args)[:6]
-        f_el = 4.0 / 3.0 * est * math.sqrt(reff) * dn ** 1.5
         g = math.sqrt(gx * gx + gy * gy + gz * gz)
-        assert g > 0.0
-        if mu > 0:
-            assert g == pytest.approx(abs(mu) * f_el, rel=1e-9)
+        caps[fric] = g
+        if fric == K.FRICTION_CAP_ELASTIC:
+            assert g == pytest.approx(mu * f_el, rel=1e-9)
         else:
-            assert g == pytest.approx(abs(mu) * abs(fx - gx), rel=1e-9)
+            assert g == pytest.approx(mu * abs(fx - gx), rel=1e-9)
+    assert caps[K.FRICTION_CAP_TOTAL] > caps[K.FRICTION_CAP_ELASTIC] * (1 + 1e-6)

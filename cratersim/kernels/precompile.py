@@ -28,7 +28,7 @@ import time
 import warnings
 
 # scalar arguments of the kernels compiled here, by parameter name
-_SCALARS = {"mode": "int64", "dt": "float64", "tangent": "boolean", "walls": "boolean", "g": "float64",
+_SCALARS = {"mode": "int64", "dt": "float64", "fric": "int64", "walls": "boolean", "g": "float64",
             "ghosts": "boolean", "direct": "boolean", "one": "int64", "s0": "int32", "s1": "int32", "lo": "int64",
             "hi": "int64", "mask": "int64", "Lx": "float64", "Ly": "float64", "Lz": "float64", "fill": "boolean",
             "n": "int64"}
@@ -59,7 +59,7 @@ def _signature(fn, arrays: dict):
     block's batch buffers (G, O, E: one block's of batg, bato, bent), a kernel of BY_POINTER
     (a parameter named after it with a trailing _) as its function pointer type."""
     import numba
-    from . import kernels as K
+    from .. import kernels as K
     out = []
     for name in inspect.signature(fn.py_func).parameters:
         if (fn.__name__, name) in _AS:
@@ -81,7 +81,7 @@ def _pointer_type(name: str, arrays: dict):
     """kernels.<name>'s first-class function type (its return type from POINTER_RETURNS: no
     compile needed)."""
     from numba import types
-    from . import kernels as K
+    from .. import kernels as K
     return types.FunctionType(getattr(types, K.POINTER_RETURNS[name])(*_signature(K.REGISTRY[name], arrays)))
 
 
@@ -103,7 +103,7 @@ def _compile(names, arrays, role="main"):
     """Compile kernels.<name> for each of names.  CRATERSIM_PRECOMPILE_LOG=<file>: each
     compile's seconds and when it ended (time.time()) are appended to the file, a line each
     (role, kernel, seconds, end), for the balance of the two processes."""
-    from . import kernels as K
+    from .. import kernels as K
     log = os.environ.get("CRATERSIM_PRECOMPILE_LOG")
     for name in names:
         fn = getattr(K, name)
@@ -117,7 +117,7 @@ def _compile(names, arrays, role="main"):
 
 def _array_names() -> list:
     """advance's array parameters (after nsteps, resume and the kernels), in its order."""
-    from . import kernels as K
+    from .. import kernels as K
     return list(inspect.signature(K.advance.py_func).parameters)[2 + len(K.BY_POINTER):]
 
 
@@ -136,7 +136,7 @@ def _advance_signature(arrays: dict) -> tuple:
     advance; the cold start this saves: docs/performance.md)."""
     import numba
     from numba import types
-    from . import kernels as K
+    from .. import kernels as K
     ftys = tuple(_pointer_type(name, arrays) for name in K.BY_POINTER)
     return (types.int64, types.int64, *ftys, *(numba.typeof(arrays[name]) for name in _array_names()))
 
@@ -173,7 +173,7 @@ class _Pointer:
 def _entry(args):
     """advance and the kernels it takes, compiled (or loaded from the cache)."""
     from numba import types
-    from . import kernels as K
+    from .. import kernels as K
     arrays = _arrays(args)
     sig = _advance_signature(arrays)
     ptrs = tuple(_pointer(name, fty, arrays) for name, fty in zip(K.BY_POINTER, sig[2:]))
@@ -185,7 +185,7 @@ def _entry(args):
 def _pointer(name: str, fty, arrays: dict):
     """kernels.<name> compiled (or loaded) for the arrays, as the argument for its pointer type fty."""
     from numba import types
-    from . import kernels as K
+    from .. import kernels as K
     fn = K.REGISTRY[name]
     ksig = _signature(fn, arrays)
     with _quiet():
@@ -212,7 +212,7 @@ def python_kernel(name: str):
     entries).  A kernel with a wrapper is returned as it is."""
     import types as pytypes
     from numba import njit
-    from . import kernels as K
+    from .. import kernels as K
     fn = getattr(K, name)
     if not getattr(fn, "targetoptions", {}).get("no_cpython_wrapper"):  # (NUMBA_DISABLE_JIT: a Python function)
         return fn
@@ -234,7 +234,7 @@ def bound_kernel(name: str, args):
     MPI engine's list build, benchmarks)."""
     from numba import types
     from numba.core import config
-    from . import kernels as K
+    from .. import kernels as K
     fn = getattr(K, name)
     params = list(inspect.signature(fn.py_func).parameters)
     kern = [p for p in params if p.endswith("_") and p[:-1] in K.BY_POINTER]
@@ -257,7 +257,7 @@ def bound_advance(args):
     """A function (nsteps, resume) -> (steps done, status) that runs kernels.advance on the
     arrays args (kernel_args' order), with the kernels of kernels.BY_POINTER as pointers."""
     from numba.core import config
-    from . import kernels as K
+    from .. import kernels as K
     if config.DISABLE_JIT:
         kern = K.pointer_kernels()
         return lambda nsteps, resume: K.advance(nsteps, resume, *kern, *args)
@@ -276,7 +276,7 @@ def run_advance(nsteps: int, resume: int, args) -> tuple:
 
 
 def _cold() -> bool:
-    from . import kernels as K
+    from .. import kernels as K
     try:
         return len(K.advance._cache._cache_file._load_index()) == 0
     except Exception:  # numba internals moved: no warm start, a serial compile
@@ -300,7 +300,7 @@ def warm_start(args) -> bool:
     root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     try:
-        helper = subprocess.Popen([sys.executable, "-c", "from cratersim.precompile import _child; _child()"],
+        helper = subprocess.Popen([sys.executable, "-c", "from cratersim.kernels.precompile import _child; _child()"],
                                   stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                   env=env)
         helper.stdin.write(pickle.dumps(tiny))
