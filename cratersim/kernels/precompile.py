@@ -284,20 +284,20 @@ def _cold() -> bool:
 
 
 def warm_start(args) -> bool:
-    """Compile in two processes when the cache is cold.  Returns True when it ran."""
+    """Compile in two processes when the cache is cold.  Returns True when it ran.  Off with
+    CRATERSIM_PRECOMPILE=0, which parallel.comm sets under mpiexec (every rank compiles)."""
     if os.environ.get("CRATERSIM_PRECOMPILE", "1") == "0" or (os.cpu_count() or 1) < 2:
         return False
     from numba.core import config
     if config.DISABLE_JIT:
         return False
-    from .parallel.comm import launched_size
-    if launched_size() > 1 or not _cold():
+    if not _cold():
         return False
     import numpy as np
     arrays = _arrays(args)
     tiny = {k: np.zeros((1,) * v.ndim, v.dtype) for k, v in arrays.items()}
     # the helper imports this very copy of cratersim (a checkout on sys.path, not another install)
-    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([root] + [p for p in [os.environ.get("PYTHONPATH")] if p]))
     try:
         helper = subprocess.Popen([sys.executable, "-c", "from cratersim.kernels.precompile import _child; _child()"],

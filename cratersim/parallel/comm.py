@@ -103,6 +103,8 @@ def world():
     if _WORLD is None:
         n = launched_size()
         if n > 1:
+            # every rank compiles its kernels itself: no two-process warm start (kernels.precompile)
+            os.environ.setdefault("CRATERSIM_PRECOMPILE", "0")
             try:
                 import mpi4py  # noqa: F401  (is it installed? MPIComm imports it)
             except ImportError:
