@@ -252,6 +252,12 @@ class Guard(_M):
     energy_growth: float = Field(0.1, gt=0, description="stop when total energy exceeds the initial by this fraction of the initial kinetic+elastic energy plus work done (-)")
 
 
+class Parallel(_M):
+    reproducible: bool = Field(False, strict=True, description="one process runs the MPI engine's time loop, whose "
+                               "results are bitwise those of any rank count (slower on one process; mpiexec "
+                               "runs give them anyway)")
+
+
 class Deck(_M):
     title: str = Field("", description="free text")
     box: Box
@@ -267,6 +273,7 @@ class Deck(_M):
     projectile: Optional[Projectile] = None
     impact: Optional[Impact] = None
     guard: Guard = Guard()
+    parallel: Parallel = Parallel()
 
     @model_validator(mode="after")
     def _consistency(self):

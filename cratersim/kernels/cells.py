@@ -8,7 +8,7 @@ from numba import njit, prange
 
 from .blocks import _cross_slots
 from .jit import (CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN, FP_SKIN,
-    IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
+    IP_FLAGS, IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
 
 
 # ----------------------------------------------------------------------------------------
@@ -87,8 +87,10 @@ def slowest_axis(pos, fp_, ip):
 
 
 @njit(**JIT, no_cpython_wrapper=True)
-def bin_particles(pos, fp_, ip, cellid, cell_start, order):
-    """Counting sort of particles by cell.  order[a] = old index of the a-th particle."""
+def bin_particles(pos, pid, fp_, ip, cellid, cell_start, order):
+    """Counting sort of particles by cell.  order[a] = old index of the a-th particle.  Under
+    the MPI engine (ip[IP_FLAGS] & 1) the grains of a cell go by particle id, so that every
+    rank's order is the order of any other decomposition restricted to its grains."""
     n = pos.shape[0]
     af, am, a_s = cell_axes(ip[IP_SLOW_AXIS])  # the axes of the fastest, middle and slowest index
     nf, nm, ns = ip[af], ip[am], ip[a_s]
@@ -108,6 +110,18 @@ def bin_particles(pos, fp_, ip, cellid, cell_start, order):
         c = cellid[i]
         order[fill[c]] = i
         fill[c] += 1
+    if (ip[IP_FLAGS] & 1) != 0:
+        # by id within each cell: an insertion sort (a few grains a cell, mostly in order
+        # already since the last build's sort)
+        for c in range(ncell):
+            for a in range(cell_start[c] + 1, cell_start[c + 1]):
+                v = order[a]
+                key = pid[v]
+                b = a - 1
+                while b >= cell_start[c] and pid[order[b]] > key:
+                    order[b + 1] = order[b]
+                    b -= 1
+                order[b + 1] = v
 
 
 @njit(**JIT)
@@ -280,8 +294,11 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     """
     n = pos.shape[0]
     fric = ip[IP_FRICTION] != 0
-    ip[IP_SLOW_AXIS] = slowest_axis(pos, fp_, ip)
-    bin_particles(pos, fp_, ip, cellid, cell_start, order)
+    if (ip[IP_FLAGS] & 1) == 0:
+        # (under the MPI engine the axis stays the driver's: a rank's grains would choose
+        # their own, and the order of the sums with it)
+        ip[IP_SLOW_AXIS] = slowest_axis(pos, fp_, ip)
+    bin_particles(pos, pid, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
     fill = n >= 0  # True
     # the search, into trk (pair-sized scratch of the list build): the rows are copied into nj

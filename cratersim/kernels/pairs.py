@@ -373,13 +373,12 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
         fyi += fy
         fzi += fz
         dn_max = r_over if r_over > dn_max else dn_max
-        if ghosts:
-            w = own[np.uint64(i)] + own[uj]
-            if w != 2:
-                # MPI: a pair across a cut is computed on both ranks (half each); a pair of
-                # two ghosts is someone else's
-                dsn *= 0.5 * w
-                dst *= 0.5 * w
+        if ghosts and own[np.uint64(i)] == 0:
+            # MPI: a pair is booked on its row grain, by the rank that owns that grain (a pair
+            # across a cut is computed on both ranks, in the row of the same grain on both:
+            # their orders agree), so that the sums go as on one rank
+            dsn = 0.0
+            dst = 0.0
         dis_n += dsn
         dis_t += dst
         if fric:

@@ -5,8 +5,9 @@ serial run.
 Per step (Python, a few small MPI calls; the physics stays in the kernels):
   1. `kernels.advance(1)` on owned grains and ghosts alike (velocity Verlet, forces, walls,
      the projectile's contacts with owned grains only);
-  2. the projectile's force is the sum over ranks (allgather, summed in rank order, so every
-     rank integrates the body identically) and its half kick is corrected to that sum;
+  2. the projectile's force, torque and dissipation: every rank's contact terms gathered and
+     summed exactly rounded (math.fsum), so that the sums and the body's closing half kick
+     are the same bits on any number of ranks;
   3. forward halo exchange: every ghost takes its owner's position, velocity, spin, force,
      torque and last half kick, so the next step moves it exactly as the owner moves it;
   4. one allreduce of (status, largest displacement since the lists were built, plus two
@@ -18,6 +19,14 @@ Pair histories are integrated redundantly for pairs that straddle a cut (both ra
 both grains with bitwise equal inputs); a rank's history is authoritative for the pairs that
 touch one of its own grains, and only those travel.
 
+The results are bitwise those of any other rank count (and of one process with
+parallel.reproducible, which runs this loop on one rank): every rank numbers cells on the whole
+box's grid with the driver's axis and orders the grains of a cell by id, so its order is the
+global order restricted to its grains, and a grain's row and column sums add the same terms
+in the same order on every decomposition; a pair's dissipation is booked on the rank owning
+its row grain; the rebuild is decided from the largest travel over all ranks (a max: exact);
+a state scattered anew (a restart) is listed at the positions of the last build (xref).
+
 After every `advance` call the owned grains of all ranks are gathered into the driver's
 state, replicated on every rank and ordered by particle id (then re-listed), so that stage
 code, energies, outputs and checkpoints see one serial-looking state and take identical
@@ -26,6 +35,7 @@ gather.  Cost: O(N) per rank per gather (an output interval), not per step.
 """
 from __future__ import annotations
 
+import math
 import time as _time
 from math import sqrt as math_sqrt
 
@@ -139,9 +149,14 @@ def fill_histories(st: State, table, btable):
             st.bhist[:ncand][ok] = val[idx[ok]]
 
 
-def relist(st: State, fp, ip, table, btable, sim):
+def relist(st: State, fp, ip, table, btable, sim, at_ref: bool = False):
     """Sort, build the pair and body lists from scratch, then restore all history by ids (sim:
-    the Simulation, for its tables)."""
+    the Simulation, for its tables).  at_ref: build them at the positions of the last build
+    (xref, bxref), as that build made them, and keep the positions and xref."""
+    if at_ref:
+        pid0, pos0, bpos0 = st.pid.copy(), st.pos.copy(), st.bpos.copy()
+        st.pos[...] = st.xref
+        st.bpos[...] = st.bxref
     st.nstart[:] = 0
     st.bstart[:] = 0
     # compiled for the arrays' types (a growth keeps them), its kernels bound as pointers
@@ -161,6 +176,10 @@ def relist(st: State, fp, ip, table, btable, sim):
     fill_histories(st, table, btable)
     st.bxref[...] = st.bpos
     st.disp2[:] = 0.0
+    if at_ref:
+        o = np.argsort(pid0, kind="stable")
+        st.pos[...] = pos0[o[np.searchsorted(pid0[o], st.pid)]]  # the build sorted the grains
+        st.bpos[...] = bpos0
 
 
 @njit(cache=True)
@@ -233,19 +252,22 @@ class Engine:
         """Take this rank's grains and ghosts from the (replicated) driver state."""
         g = self.sim.state
         names = self._moving
-        owner = self.dec.owner(g.pos)
+        # at the positions of the last list build (xref): where the ranks' lists were built,
+        # so that a run scattered anew (a restart, on any rank count) goes on as it was
+        ref = g.xref
+        owner = self.dec.owner(ref)
         mine = np.flatnonzero(owner == self.rank)
         mine = mine[np.argsort(g.pid[mine], kind="stable")]
         cols = {k: g.column(k) for k in names}  # the wall history as a dense copy
         parts = [{k: cols[k][mine] for k in names}]
         recv_pids, send_pids = {}, {}
         for r in self.dec.neighbours(self.rank, self.halo):
-            gi = np.flatnonzero((owner == r) & self.dec.near(g.pos, self.rank, self.halo))
+            gi = np.flatnonzero((owner == r) & self.dec.near(ref, self.rank, self.halo))
             gi = gi[np.argsort(g.pid[gi], kind="stable")]
             if gi.shape[0]:
                 parts.append({k: cols[k][gi] for k in names})
                 recv_pids[r] = g.pid[gi]
-            si = np.flatnonzero((owner == self.rank) & self.dec.near(g.pos, r, self.halo))
+            si = np.flatnonzero((owner == self.rank) & self.dec.near(ref, r, self.halo))
             if si.shape[0]:
                 send_pids[r] = np.sort(g.pid[si])
         nown = mine.shape[0]
@@ -253,12 +275,12 @@ class Engine:
         table = _dedupe(*select(pair_table(g, False), pids))
         btable = _dedupe(*select_body(body_table(g), pids))
         bodies = {k: getattr(g, k).copy() for k in BODY_ARRAYS}
-        # dissipation of body contacts is summed over ranks at each gather: rank 0 keeps the past
-        bodies["bacc"] = g.bacc.copy() if self.rank == 0 else np.zeros_like(g.bacc)
+        # the body contacts' dissipation is kept by the engine (_body_reduce), the same on every rank
+        self.bacc = g.bacc.copy()
         pair_cap = max(16, int(g.pair_cap * (len(pids) / max(1, g.n))) + 64)
-        self._install(parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, g.cand_cap)
+        self._install(parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, g.cand_cap, at_ref=True)
 
-    def _install(self, parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, cand_cap):
+    def _install(self, parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, cand_cap, at_ref=False):
         n = int(sum(p["pid"].shape[0] for p in parts))
         st = State(n, self.nb, self.tangent, self.ncell, pair_cap=pair_cap, cand_cap=cand_cap if self.nb else 1)
         for k in parts[0]:
@@ -268,7 +290,7 @@ class Engine:
         st.own[:nown] = 1
         for k, v in bodies.items():
             getattr(st, k)[...] = v
-        relist(st, self.fp, self.ip, table, btable, self.sim)
+        relist(st, self.fp, self.ip, table, btable, self.sim, at_ref)
         self.st = st
         self.nown = nown
         sorter = np.argsort(st.pid, kind="stable")
@@ -307,21 +329,35 @@ class Engine:
             for q, a in enumerate(fields):
                 a[idx] = buf[:, 3 * q: 3 * q + 3]
 
-    def _body_reduce(self):
+    def _body_reduce(self, v0, w0):
+        """The bodies' force, torque and dissipation over all ranks' contacts, each an exactly
+        rounded sum (math.fsum) of the contacts' terms, so that no order or cut changes a bit;
+        then their closing half kick from it.  v0, w0: the bodies' velocities before the step
+        (the kernel's opening kick added bdv, bdw to them; its closing kick, from this rank's
+        contacts only, is replaced)."""
         s = self.st
         g = float(self.fp[K.FP_G]) if self.ip[K.IP_GRAVITY] != 0 else 0.0
-        part = np.concatenate([s.bfrc + np.outer(s.bmass, [0.0, 0.0, g]), s.btrq], axis=1)
-        allp = self.c.allgather(part)
-        tot = np.zeros_like(part)
-        for p in allp:  # rank order: the same sum on every rank
-            tot += p
-        f = tot[:, :3] - np.outer(s.bmass, [0.0, 0.0, g])
-        h = 0.5 * float(self.fp[K.FP_DT])
-        s.bvel += h * s.binvm[:, None] * (f - s.bfrc)
-        s.bfrc[...] = f
-        if self.tangent:
-            s.bomg += h * s.binvI[:, None] * (tot[:, 3:] - s.btrq)
-            s.btrq[...] = tot[:, 3:]
+        mine = []
+        for b in range(self.nb):
+            ks = slice(int(s.bstart[b]), int(s.bstart[b + 1]))
+            cols = [-s.bf[ks], s.bdis[ks]]
+            if self.tangent:
+                cb = s.brad[b] - 0.5 * s.bovl[ks] * s.rad[s.bcand[ks]]  # the lever arm, as advance takes it
+                cols.append(cb[:, None] * s.bt[ks])
+            mine.append(np.concatenate(cols, axis=1))
+        allp = self.c.allgather(mine)
+        dt = float(self.fp[K.FP_DT])
+        for b in range(self.nb):
+            terms = np.concatenate([p[b] for p in allp])
+            f = [math.fsum(terms[:, 0]), math.fsum(terms[:, 1]), math.fsum(np.append(terms[:, 2], -s.bmass[b] * g))]
+            s.bfrc[b] = f
+            self.bacc[b, 0] = self.bacc[b, 0] + math.fsum(terms[:, 3])
+            self.bacc[b, 1] = self.bacc[b, 1] + math.fsum(terms[:, 4])
+            h = 0.5 * dt * s.binvm[b]
+            s.bvel[b] = (v0[b] + s.bdv[b]) + h * s.bfrc[b]
+            if self.tangent:
+                s.btrq[b] = [math.fsum(terms[:, 5 + d]) for d in range(3)]
+                s.bomg[b] = (w0[b] + s.bdw[b]) + (0.5 * dt * s.binvI[b]) * s.btrq[b]
 
     def advance(self, nsteps: int) -> int:
         """As Simulation.advance, over the ranks; after it the driver state holds all grains."""
@@ -340,10 +376,13 @@ class Engine:
         adaptive = float(self.fp[K.FP_DT_MAX]) > 0.0
         ndone = 0
         for _ in range(nsteps):
+            if self.nb:
+                v0 = self.st.bvel.copy()
+                w0 = self.st.bomg.copy()
             done, status = step(1, 0)
             t0 = _time.perf_counter()
             if self.nb:
-                self._body_reduce()
+                self._body_reduce(v0, w0)
             self._forward()
             s = self.st
             d = _travel(s.disp2[: s.n], s.vel, dt) if s.n else 0.0
@@ -440,8 +479,7 @@ class Engine:
         s = self.st
         names = self._moving
         own_idx = np.flatnonzero(s.own[: s.n] != 0)
-        mine = dict(arrays={k: s.column(k)[own_idx] for k in names}, T=pair_table(s, True), B=body_table(s),
-                    bacc=s.bacc.copy())
+        mine = dict(arrays={k: s.column(k)[own_idx] for k in names}, T=pair_table(s, True), B=body_table(s))
         t0 = _time.perf_counter()
         allm = self.c.allgather(mine)
         self.comm_time += _time.perf_counter() - t0
@@ -458,9 +496,13 @@ class Engine:
         for k in names:
             g.set_column(k, cat[k][o])
         g.own[:] = 1
-        for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "bdv", "bdw"):
+        for k in ("bpos", "bvel", "bomg", "bfrc", "btrq", "bdv", "bdw", "bxref"):
             getattr(g, k)[...] = getattr(s, k)
-        g.bacc[...] = sum(m["bacc"] for m in allm)
+        g.bacc[...] = self.bacc
         T = _concat([m["T"] for m in allm])
         B = _concat([m["B"] for m in allm])
-        relist(g, self.sim.fp, self.sim.ip, T, B, self.sim)
+        # the driver's lists, built as the ranks build theirs (the engine's cell axis, ids within
+        # a cell); it keeps the ranks' list positions (xref, bxref), which a scatter builds at
+        ipd = self.sim.ip.copy()
+        ipd[K.IP_FLAGS] |= 1
+        relist(g, self.sim.fp, ipd, T, B, self.sim, at_ref=True)

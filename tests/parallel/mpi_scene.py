@@ -1,13 +1,14 @@
 """A short scene run on however many ranks the launcher gives (1 without mpiexec).
 
-    python tests/parallel/mpi_scene.py SCENE NSTEPS OUT.npz
-    mpiexec -n 2 python tests/parallel/mpi_scene.py SCENE NSTEPS OUT.npz
+    python tests/parallel/mpi_scene.py SCENE NSTEPS OUT.npz [exact]
+    mpiexec -n 2 python tests/parallel/mpi_scene.py SCENE NSTEPS OUT.npz [exact]
 
 SCENE: pile (grains fall into a pile: many lasting contacts), gas (no gravity, fast grains
 bouncing between the walls: many migrations), body (a projectile falls into the pile),
 edge (grains exactly on the rank cut, at rest on the floor, one dropped on the middle one),
 fail (rank 1 raises: the job must abort, not hang), blowup (the pile with 40 times the
 stable dt: the stability guard must stop every rank with one message).  Rank 0 saves arrays by particle id.
+exact: with parallel.reproducible (one process runs the engine too).
 """
 import sys
 
@@ -37,7 +38,7 @@ DECK = dict(
 )
 
 
-def main(scene, nsteps, out):
+def main(scene, nsteps, out, exact=False):
     comm = world()
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DECK.items()}
     if scene == "gas":
@@ -45,6 +46,8 @@ def main(scene, nsteps, out):
         data["particles"] = dict(data["particles"], count=400)
         data["contact"] = dict(restitution=0.95, friction=0.5)
         data["walls"] = dict(restitution=0.95, friction=0.5)
+    if exact:
+        data["parallel"] = dict(reproducible=True)
     deck = validate(data)
     n = deck.particles.count
     radii = grain_radii(deck, n)
@@ -91,8 +94,10 @@ def main(scene, nsteps, out):
         s = sim.state
         extra = {}
         if s.nb:
-            extra = dict(bpos=s.bpos.copy(), bvel=s.bvel.copy(), bfrc=s.bfrc.copy())
-        np.savez(out, pos=sim.by_id("pos"), vel=sim.by_id("vel"), omg=sim.by_id("omg"),
+            extra = dict(bpos=s.bpos.copy(), bvel=s.bvel.copy(), bfrc=s.bfrc.copy(), bomg=s.bomg.copy(),
+                         bacc=s.bacc.copy())
+        np.savez(out, pos=sim.by_id("pos"), vel=sim.by_id("vel"), omg=sim.by_id("omg"), frc=sim.by_id("frc"),
+                 trq=sim.by_id("trq"), acc=sim.by_id("acc"),
                  cpg=sim.contacts_per_grain(), pid=np.sort(s.pid), e0=e0["total"], e1=e1["total"],
                  contacts=e1["contacts"], migrated=migrated,
                  rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, **extra)
@@ -103,6 +108,6 @@ if __name__ == "__main__":
 
     from cratersim.cli import run_guarded
     try:
-        run_guarded(lambda: main(sys.argv[1], int(sys.argv[2]), sys.argv[3]))
+        run_guarded(lambda: main(sys.argv[1], int(sys.argv[2]), sys.argv[3], sys.argv[4:] == ["exact"]))
     except typer.Exit as exc:
         sys.exit(exc.exit_code)

@@ -32,11 +32,13 @@ def _env():
     return env
 
 
-def run(args, ranks, cwd, timeout=600):
+def run(args, ranks, cwd, timeout=600, env=None):
     cmd = ([MPIEXEC, "-n", str(ranks)] if ranks > 1 else []) + [str(a) for a in args]
+    extra = env or {}
     env = _env()
     if ranks > 2:
         env["NUMBA_NUM_THREADS"] = "1"  # more ranks than cores on a CI machine
+    env.update(extra)
     return subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, timeout=timeout, env=env)
 
 

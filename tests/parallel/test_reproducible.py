@@ -1,0 +1,95 @@
+"""parallel.reproducible: one deck, one answer, bitwise, on any number of ranks and threads.
+
+The MPI engine orders the grains of a cell by particle id, books a pair's dissipation on the
+rank that owns its row grain, sums the projectile's contacts exactly rounded (math.fsum) and
+builds a scattered state's lists at the positions of the last build, so that 1 process (with
+parallel.reproducible), 2 ranks (two slabs) and 4 ranks (2 x 2 bricks) give the same bits,
+through a deposit, an impact and restarts across rank counts.
+"""
+import sys
+
+import h5py
+import numpy as np
+import pytest
+
+from helpers.decks import MPI_BED
+from test_mpi import CLI, MPIEXEC, SCENE, run  # noqa: F401  (MPIEXEC: the module's skip)
+
+pytestmark = pytest.mark.skipif(MPIEXEC is None, reason="no mpiexec (pip install -e '.[mpi]')")
+
+EXACT = "\n[parallel]\nreproducible = true\n"
+
+
+def exact_scene(name, steps, ranks, tmp, threads=None):
+    out = tmp / f"{name}_{ranks}_{threads}.npz"
+    env_threads = {} if threads is None else {"NUMBA_NUM_THREADS": str(threads)}
+    r = run([sys.executable, SCENE, name, steps, out, "exact"], ranks, tmp, env=env_threads)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return np.load(out)
+
+
+def assert_same_bits(a, b):
+    keys = [k for k in a.files if k not in ("ranks", "migrated", "rebuilds")]
+    bad = [k for k in keys if not np.array_equal(a[k], b[k])]
+    assert bad == [], bad
+
+
+@pytest.mark.parametrize("name,steps", [("body", 1200), ("pile", 1500)])
+def test_one_two_and_four_ranks_give_the_same_bits(name, steps, tmp_path):
+    one = exact_scene(name, steps, 1, tmp_path, threads=1)
+    two = exact_scene(name, steps, 2, tmp_path, threads=1)
+    assert int(two["migrated"]) > 0  # grains changed owner
+    assert_same_bits(one, two)
+    if name == "body":
+        assert np.abs(one["bfrc"]).max() > 0  # the projectile touches grains of both ranks
+        assert_same_bits(one, exact_scene(name, steps, 4, tmp_path, threads=1))
+        assert_same_bits(one, exact_scene(name, steps, 1, tmp_path, threads=2))
+
+
+def _datasets(path):
+    out = {}
+    with h5py.File(path) as f:
+        def visit(name, obj):
+            if isinstance(obj, h5py.Dataset) and obj.dtype.kind in "fiu":
+                out[name] = obj[()]
+        f.visititems(visit)
+    # ip's flags slot records this process's thread count (one thread or several), nothing else
+    from cratersim.kernels import IP_FLAGS
+    out["state/ip"] = np.delete(out["state/ip"], IP_FLAGS)
+    return out
+
+
+def assert_same_files(a, b):
+    da, db = _datasets(a), _datasets(b)
+    assert sorted(da) == sorted(db)
+    assert len(da) > 20
+    # (never-launched grains' ejecta rows are NaN: equal where both are)
+    bad = [k for k in da if not np.array_equal(da[k], db[k], equal_nan=da[k].dtype.kind == "f")]
+    assert bad == [], bad
+
+
+def test_deposit_serial_and_two_ranks_write_the_same_file(tmp_path):
+    (tmp_path / "bed.toml").write_text(MPI_BED + EXACT)
+    for ranks, name in ((1, "one.h5"), (2, "two.h5")):
+        r = run(CLI + ["deposit", "bed.toml", "-o", name, "-q"], ranks, tmp_path)
+        assert r.returncode == 0, r.stderr
+    assert_same_files(tmp_path / "one.h5", tmp_path / "two.h5")
+
+
+def test_impact_and_restarts_across_rank_counts_give_the_same_file(tmp_path):
+    from cratersim.verify.workprecision import SMALL_BED, SMALL_IMPACT
+    (tmp_path / "bed.toml").write_text(SMALL_BED)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "bed.h5", "-q"], 1, tmp_path)
+    assert r.returncode == 0, r.stderr
+    (tmp_path / "impact.toml").write_text(SMALL_IMPACT.format(bed="bed.h5") + EXACT)
+    steps = [(["impact", "impact.toml", "-o", "one.h5", "-q"], 1),
+             (["impact", "impact.toml", "-o", "two.h5", "-q"], 2),
+             (["impact", "impact.toml", "-o", "r21.h5", "-q", "--until", "0.005"], 2),
+             (["restart", "r21.h5.ckpt", "-q"], 1),
+             (["impact", "impact.toml", "-o", "r12.h5", "-q", "--until", "0.005"], 1),
+             (["restart", "r12.h5.ckpt", "-q"], 2)]
+    for args, ranks in steps:
+        r = run(CLI + args, ranks, tmp_path)
+        assert r.returncode == 0, (args, r.stderr)
+    for other in ("two.h5", "r21.h5", "r12.h5"):
+        assert_same_files(tmp_path / "one.h5", tmp_path / other)
