@@ -7,6 +7,7 @@ parallel.reproducible), 2 ranks (two slabs) and 4 ranks (2 x 2 bricks) give the 
 through a deposit, an impact and restarts across rank counts.
 """
 import sys
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -76,20 +77,52 @@ def test_deposit_serial_and_two_ranks_write_the_same_file(tmp_path):
     assert_same_files(tmp_path / "one.h5", tmp_path / "two.h5")
 
 
-def test_impact_and_restarts_across_rank_counts_give_the_same_file(tmp_path):
+def test_small_bed_through_settling_on_one_and_four_ranks(tmp_path):
+    """inputs/bed_small.toml (3,300 grains, placed and relaxed until settled): 2 x 2 bricks."""
+    deck = Path(__file__).resolve().parents[2] / "inputs" / "bed_small.toml"
+    (tmp_path / "bed.toml").write_text(deck.read_text() + EXACT)
+    for ranks, name in ((1, "one.h5"), (4, "four.h5")):
+        r = run(CLI + ["deposit", "bed.toml", "-o", name, "-q"], ranks, tmp_path)
+        assert r.returncode == 0, r.stderr
+    with h5py.File(tmp_path / "one.h5") as f:
+        assert bool(f["bed"].attrs["settled"])  # it met the settling criterion
+    assert_same_files(tmp_path / "one.h5", tmp_path / "four.h5")
+
+
+@pytest.fixture(scope="module")
+def exact_impact(tmp_path_factory):
+    """The small bed (serial), and the small impact on one process with parallel.reproducible."""
     from cratersim.verify.workprecision import SMALL_BED, SMALL_IMPACT
-    (tmp_path / "bed.toml").write_text(SMALL_BED)
-    r = run(CLI + ["deposit", "bed.toml", "-o", "bed.h5", "-q"], 1, tmp_path)
+    d = tmp_path_factory.mktemp("exact")
+    (d / "bed.toml").write_text(SMALL_BED)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "bed.h5", "-q"], 1, d)
     assert r.returncode == 0, r.stderr
-    (tmp_path / "impact.toml").write_text(SMALL_IMPACT.format(bed="bed.h5") + EXACT)
-    steps = [(["impact", "impact.toml", "-o", "one.h5", "-q"], 1),
-             (["impact", "impact.toml", "-o", "two.h5", "-q"], 2),
-             (["impact", "impact.toml", "-o", "r21.h5", "-q", "--until", "0.005"], 2),
-             (["restart", "r21.h5.ckpt", "-q"], 1),
-             (["impact", "impact.toml", "-o", "r12.h5", "-q", "--until", "0.005"], 1),
-             (["restart", "r12.h5.ckpt", "-q"], 2)]
+    (d / "impact.toml").write_text(SMALL_IMPACT.format(bed="bed.h5") + EXACT)
+    r = run(CLI + ["impact", "impact.toml", "-o", "one.h5", "-q"], 1, d)
+    assert r.returncode == 0, r.stderr
+    return d
+
+
+def _runs(d, steps):
     for args, ranks in steps:
-        r = run(CLI + args, ranks, tmp_path)
+        r = run(CLI + args, ranks, d)
         assert r.returncode == 0, (args, r.stderr)
-    for other in ("two.h5", "r21.h5", "r12.h5"):
-        assert_same_files(tmp_path / "one.h5", tmp_path / other)
+
+
+def test_impact_on_two_ranks_and_a_restart_2_to_1_give_the_same_file(exact_impact):
+    d = exact_impact
+    _runs(d, [(["impact", "impact.toml", "-o", "two.h5", "-q"], 2),
+              (["impact", "impact.toml", "-o", "r21.h5", "-q", "--until", "0.005"], 2),
+              (["restart", "r21.h5.ckpt", "-q"], 1)])
+    for other in ("two.h5", "r21.h5"):
+        assert_same_files(d / "one.h5", d / other)
+
+
+@pytest.mark.slow
+def test_impact_on_four_ranks_and_a_restart_1_to_2_give_the_same_file(exact_impact):
+    d = exact_impact
+    _runs(d, [(["impact", "impact.toml", "-o", "four.h5", "-q"], 4),
+              (["impact", "impact.toml", "-o", "r12.h5", "-q", "--until", "0.005"], 1),
+              (["restart", "r12.h5.ckpt", "-q"], 2)])
+    for other in ("four.h5", "r12.h5"):
+        assert_same_files(d / "one.h5", d / other)
