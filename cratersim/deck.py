@@ -474,7 +474,8 @@ def to_toml(data: dict) -> str:
 
 
 #: tables a bed passes on to the impact deck that names it (the rest is the impact deck's own)
-INHERITED_FROM_BED = ("box", "particles", "materials", "contact", "walls", "gravity", "neighbour", "guard")
+INHERITED_FROM_BED = ("box", "particles", "materials", "contact", "walls", "gravity", "neighbour", "guard",
+                      "parallel")
 
 
 def bed_deck_data(bed_path: Path) -> dict:
