@@ -283,6 +283,16 @@ def _cold() -> bool:
         return False
 
 
+def _launched_size() -> int:
+    """The rank count an MPI launcher announced in the environment (1 if none), as
+    parallel.comm.launched_size reads it (the kernels import nothing of cratersim)."""
+    for k in ("PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_SIZE"):
+        v = os.environ.get(k)
+        if v and v.isdigit():
+            return int(v)
+    return 1
+
+
 def warm_start(args) -> bool:
     """Compile in two processes when the cache is cold.  Returns True when it ran."""
     if os.environ.get("CRATERSIM_PRECOMPILE", "1") == "0" or (os.cpu_count() or 1) < 2:
@@ -290,8 +300,7 @@ def warm_start(args) -> bool:
     from numba.core import config
     if config.DISABLE_JIT:
         return False
-    from .parallel.comm import launched_size
-    if launched_size() > 1 or not _cold():
+    if _launched_size() > 1 or not _cold():
         return False
     import numpy as np
     arrays = _arrays(args)
