@@ -30,11 +30,12 @@ MEASURE_MAX_S = 3.0
 MEASURE_WARM_STEPS = 20
 
 
-def bytes_per_grain(tangent: bool, nb: int = 0) -> float:
-    """State bytes per grain, less the fixed batch buffers (State.fixed_bytes)."""
+def bytes_per_grain(tangent: bool, nb: int = 0, roll: bool = False) -> float:
+    """State bytes per grain, less the fixed batch buffers (State.fixed_bytes); roll: rolling
+    resistance (its histories are twice as wide)."""
     from .state import State
     n = 2000
-    st = State(n, nb, tangent, 1)
+    st = State(n, nb, tangent, 1, roll=roll)
     return (st.bytes() - st.fixed_bytes()) / n
 
 
@@ -281,7 +282,9 @@ def plan_json(deck, measure: bool | None = None, warn=None) -> tuple[dict, dict,
     rt = choose_rate(deck, pr, measure, warn)
     ps = pr["steps"] * pr["grains"]
     from .state import batch_bytes
-    bpg, fixed = bytes_per_grain(pr["tangent"]), batch_bytes(pr["grains"])
+    roll = deck.contact.rolling_friction > 0 or deck.wall_rolling > 0 or any(
+        (p.rolling_friction or 0) > 0 for p in deck.contact.pairs)
+    bpg, fixed = bytes_per_grain(pr["tangent"] or roll, roll=roll), batch_bytes(pr["grains"])
     pr.update(bytes_per_grain=bpg, fixed_bytes=fixed)
     out = dict(stage=pr["stage"], grains=pr["grains"], dt=pr["dt"], adaptive=_adaptive(deck), steps=pr["steps"],
                particle_steps=ps, predicted_s=ps / rt["rate"], rate=rt["rate"], rate_source=rt["source"],

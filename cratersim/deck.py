@@ -159,6 +159,7 @@ class PairContact(_M):
     materials: tuple[str, str]
     restitution: Optional[float] = Field(None, ge=0, le=1)
     friction: Optional[float] = Field(None, ge=0)
+    rolling_friction: Optional[float] = Field(None, ge=0)
 
 
 class Contact(_M):
@@ -168,12 +169,17 @@ class Contact(_M):
     friction_cap: Literal["elastic", "normal"] = Field(
         "elastic", description="Coulomb limit: mu times the elastic normal force (the paper) or the total "
                                "normal force, dashpot included (LIGGGHTS, LAMMPS)")
+    rolling_friction: float = Field(
+        0.0, ge=0, description="rolling friction coefficient mu_r (-): an elastic-plastic rolling spring "
+                               "whose torque is capped at mu_r R* F_n (LIGGGHTS' epsd2); 0: off")
     pairs: list[PairContact] = Field(default_factory=list, description="per material pair overrides")
 
 
 class Walls(_M):
     restitution: float = Field(0.0, ge=0, le=1, description="wall restitution (-)")
     friction: float = Field(0.5, ge=0, description="wall friction coefficient (-)")
+    rolling_friction: Optional[float] = Field(
+        None, ge=0, description="rolling friction coefficient of grain-wall contacts (-); none: contact.rolling_friction")
     material: Optional[str] = Field(None, description="wall material; none: rigid walls")
     enabled: bool = Field(True, description="box walls present (false: open, no walls, no floor)")
 
@@ -311,6 +317,20 @@ class Deck(_M):
                 e = p.restitution if p.restitution is not None else e
                 mu = p.friction if p.friction is not None else mu
         return e, mu
+
+    def pair_rolling(self, m1: str, m2: str) -> float:
+        """The rolling friction coefficient mu_r of a material pair (contact.pairs overrides)."""
+        mur = self.contact.rolling_friction
+        for p in self.contact.pairs:
+            if set(p.materials) == {m1, m2} and p.rolling_friction is not None:
+                mur = p.rolling_friction
+        return mur
+
+    @property
+    def wall_rolling(self) -> float:
+        """The grain-wall rolling friction coefficient (walls.rolling_friction, else contact's)."""
+        w = self.walls.rolling_friction
+        return self.contact.rolling_friction if w is None else w
 
 
 # ---- loading -----------------------------------------------------------------------------

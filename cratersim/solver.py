@@ -23,11 +23,19 @@ def dot(a, b) -> float:
     return float(np.einsum("i,i->", a, b))
 
 
-def friction_code(tangent: bool, cap: str) -> int:
-    """The kernels' friction code (kernels.FRICTION_*) for friction on or off and contact.friction_cap."""
+def friction_code(tangent: bool, cap: str, roll: bool = False) -> int:
+    """The kernels' friction code (kernels.FRICTION_*) for friction on or off, contact.friction_cap
+    and rolling resistance (the FRICTION_ROLLING bit: the state's histories are 6 wide)."""
     if not tangent:
         return K.FRICTION_OFF
-    return K.FRICTION_CAP_TOTAL if cap == "normal" else K.FRICTION_CAP_ELASTIC
+    code = K.FRICTION_CAP_TOTAL if cap == "normal" else K.FRICTION_CAP_ELASTIC
+    return code | (K.FRICTION_ROLLING if roll else 0)
+
+
+def rolling(deck, tables: Tables) -> bool:
+    """Whether any contact has rolling resistance (a mu_r > 0 in the tables)."""
+    return bool(np.any(tables.alph[:, :, K.ALPHA_ROLLING] > 0)
+                or (deck.walls.enabled and np.any(tables.alphw[:, K.ALPHA_ROLLING] > 0)))
 
 
 class Simulation:
@@ -37,15 +45,17 @@ class Simulation:
                  tangent: bool | None = None):
         self.deck = deck
         self.tables = tables
+        roll = rolling(deck, tables)
         if tangent is None:
-            tangent = bool(np.any(tables.mu > 0) or (deck.walls.enabled and np.any(tables.muw > 0)))
+            tangent = bool(np.any(tables.mu > 0) or (deck.walls.enabled and np.any(tables.muw > 0)) or roll)
+        roll = roll and tangent
         self.tangent = tangent
         L = deck.box.size
         nx = max(1, int(L[0] // cell_size))
         ny = max(1, int(L[1] // cell_size))
         nz = max(1, int(grid_top // cell_size))
         self.grid = (nx, ny, nz)
-        self.state = State(n, nb, tangent, nx * ny * nz)
+        self.state = State(n, nb, tangent, nx * ny * nz, roll=roll)
         self.fp = np.zeros(K.NFP)
         self.ip = np.zeros(K.NIP, np.int64)
         self.ip[K.IP_SLOW_AXIS] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
@@ -56,7 +66,7 @@ class Simulation:
         self.fp[K.FP_LX:K.FP_LZ + 1] = L
         self.fp[K.FP_MAX_OVERLAP] = deck.guard.max_overlap
         self.ip[K.IP_NX:K.IP_NZ + 1] = self.grid
-        self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap)
+        self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap, roll)
         self.ip[K.IP_GRAVITY] = int(deck.gravity.g > 0)
         mask = 0
         if deck.walls.enabled:
@@ -85,7 +95,7 @@ class Simulation:
         sim.tangent = data.tangent
         sim.fp = data.fp
         sim.ip = data.ip
-        sim.ip[K.IP_FRICTION] = friction_code(sim.tangent, tables.cap)  # the deck's cap
+        sim.ip[K.IP_FRICTION] = friction_code(sim.tangent, tables.cap, data.state.roll)  # the deck's cap
         sim.grid = tuple(int(x) for x in data.ip[K.IP_NX:K.IP_NZ + 1])
         sim.info = np.zeros(2)
         sim.state = data.state
@@ -247,7 +257,7 @@ class Simulation:
         s, t = self.state, self.tables
         return K.elastic_energy(s.pos, s.rad, s.mat, s.nstart, s.nj, s.hist, s.wslot, s.whist,
                                 t.est, t.ktr, t.estw, t.ktrw, self.fp, self.ip,
-                                s.bpos, s.brad, s.bmat, s.bstart, s.bcand, s.bhist)
+                                s.bpos, s.brad, s.bmat, s.bstart, s.bcand, s.bhist, t.alph, t.alphw)
 
     def max_speed(self) -> float:
         s = self.state

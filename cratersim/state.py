@@ -30,8 +30,12 @@ class State:
     """All arrays the kernels touch.  Capacities grow on demand (lists), never inside a kernel."""
 
     def __init__(self, n: int, nb: int, tangent: bool, ncell: int, pair_cap: int | None = None,
-                 cand_cap: int = 256, wall_cap: int | None = None):
+                 cand_cap: int = 256, wall_cap: int | None = None, roll: bool = False):
         self.n, self.nb, self.tangent = n, nb, tangent
+        # rolling resistance (with friction only): every contact history has 3 more columns, the
+        # rolling spring's rotation (kernels.FRICTION_ROLLING); hw: the history's width
+        self.roll = bool(roll and tangent)
+        self.hw = 6 if self.roll else 3
         f = np.float64
         self.pos = np.zeros((n, 3), f)
         self.vel = np.zeros((n, 3), f)
@@ -113,13 +117,13 @@ class State:
         # pair-sized index arrays are int32 (a list of up to 2^31 pairs): 12 bytes a pair less
         self.nj = np.zeros(cap, np.int32)
         self.trk = np.zeros(cap, np.int32)  # the list build's scratch (kernels.rebuild)
-        self.hist = np.zeros((cap if t else 1, 3))
+        self.hist = np.zeros((cap if t else 1, self.hw))
 
     def _alloc_walls(self, cap: int):
         t = self.tangent
         self.wall_cap = cap
         self.wgrain = np.zeros(cap, np.int32)
-        self.whist = np.zeros((cap if t else 1, 6, 3))
+        self.whist = np.zeros((cap if t else 1, 6, self.hw))
         self.fdw = np.zeros((cap, 3))
         self.tdw = np.zeros((cap if t else 1, 3))
 
@@ -133,19 +137,21 @@ class State:
                 getattr(self, k)[: v.shape[0]] = v
 
     def wall_history(self) -> np.ndarray:
-        """The wall history per grain, n x 6 walls x 3 (zero for grains without a slot): a copy,
+        """The wall history per grain, n x 6 walls x hw (zero for grains without a slot): a copy,
         for migration between MPI ranks."""
-        out = np.zeros((self.n, 6, 3))
+        out = np.zeros((self.n, 6, self.hw))
         nw = int(self.wnum[0])
         if self.tangent and nw:
             out[self.wgrain[:nw]] = self.whist[:nw]
         return out
 
     def set_wall_history(self, a: np.ndarray):
-        """Slots for the grains with a nonzero wall history in a (n x 6 x 3).  Only the next list
-        build (which makes a slot for every grain within reach of a wall and carries these
-        histories over) makes the state complete: call it before any force pass."""
-        a = np.asarray(a).reshape(self.n, 6, 3)
+        """Slots for the grains with a nonzero wall history in a (n x 6 x 3, or x hw).  Only the
+        next list build (which makes a slot for every grain within reach of a wall and carries
+        these histories over) makes the state complete: call it before any force pass.  A
+        narrower history than the state's (a bed without rolling resistance) fills its columns."""
+        a = np.asarray(a)
+        a = a.reshape(self.n, 6, a.size // (6 * self.n) if self.n else self.hw)
         g = np.flatnonzero(np.any(a != 0.0, axis=(1, 2))) if self.tangent else np.zeros(0, np.int64)
         if g.shape[0] > self.wall_cap:
             self._alloc_walls(int(g.shape[0] * 1.3) + 64)
@@ -153,7 +159,9 @@ class State:
         self.wslot[g] = np.arange(g.shape[0], dtype=np.int32)
         self.wgrain[: g.shape[0]] = g
         if self.tangent:
-            self.whist[: g.shape[0]] = a[g]
+            w = min(a.shape[2], self.hw)
+            self.whist[: g.shape[0]] = 0.0
+            self.whist[: g.shape[0], :, :w] = a[g][:, :, :w]
         self.wnum[0] = g.shape[0]
 
     def column(self, k: str) -> np.ndarray:
@@ -169,7 +177,7 @@ class State:
     def _alloc_cross(self, cap: int):
         # the threaded pair pass's cross pairs (kernels.pair_forces): their slots, pair and row
         self.cross_cap = cap
-        self.xc = np.zeros((cap, 14))
+        self.xc = np.zeros((cap, 20 if self.roll else 14))  # kernels.NOF, NOF_BASE
         self.xk = np.zeros(cap, np.int32)
         self.xr = np.zeros(cap, np.int32)
 
@@ -194,9 +202,9 @@ class State:
         self.bf = np.zeros((cap, 3))
         self.bdis = np.zeros((cap, 2))
         self.bovl = np.zeros(cap)
-        self.bhist = np.zeros((cap if t else 1, 3))
-        self.bold_hist = np.zeros((cap if t else 1, 3))
-        self.bt = np.zeros((cap if t else 1, 3))
+        self.bhist = np.zeros((cap if t else 1, self.hw))
+        self.bold_hist = np.zeros((cap if t else 1, self.hw))
+        self.bt = np.zeros((cap if t else 1, self.hw))  # n x g, and the rolling torque (roll)
 
     def grow_cands(self, need: int):
         ncand = int(self.bstart[self.nb]) if self.nb else 0

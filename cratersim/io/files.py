@@ -257,8 +257,9 @@ def _read_state(g) -> StateData:
         fp = np.concatenate([fp, np.zeros(max(0, NFP - fp.shape[0]))])
     npair = int(g["nj"].shape[0])
     ncand = int(g["bcand"].shape[0])
+    roll = tangent and g["hist"].shape[1] == 6  # rolling resistance: 3 more history columns
     st = State(n, nb, tangent, int(g.attrs["ncell"]), pair_cap=max(16, int(npair * 1.3) + 64),
-               cand_cap=max(256, int(ncand * 1.5) + 64))
+               cand_cap=max(256, int(ncand * 1.5) + 64), roll=roll)
     for k in GRAIN_ARRAYS + STATE_EXTRA + BODY_ARRAYS:
         getattr(st, k)[...] = g[k][...]
     st.nstart[...] = g["nstart"][...]

@@ -25,12 +25,14 @@ Conventions
 * Pair history hist[k] = tangential displacement of j relative to i at the contact,
   integrated over the contact (docs/model.md sec. 2); carried across rebuilds and re-sorting by
   matching the pair through the sort permutation (the pair key is the two particle ids).
+  With rolling resistance (the FRICTION_ROLLING bit of the friction code) every history (pairs,
+  walls, bodies) has 3 more columns, the rolling spring's rotation (contact._rolling).
 * Walls: up to 6 axis planes (x-,x+,y-,y+,z-,z+), history per particle and wall.
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
 
 The parameter arrays: `ip` (int) and `fp_` (float), whose slots jit.py names (IP_*, FP_*, with
 a line each); ip[IP_FRICTION] is the friction code (FRICTION_*: off, or the Coulomb limit on the
-elastic or the total normal force).  The batch buffers' fields are named in pairs.py (G_*, O_*).
+elastic or the total normal force, and the FRICTION_ROLLING bit beside it).  The batch buffers' fields are named in pairs.py (G_*, O_*).
 """
 from __future__ import annotations
 
@@ -39,13 +41,14 @@ from .jit import (JIT, JITF, _without_nrt, _cycles, OK, LIST_FULL, CAND_FULL, BA
     FP_LZ, FP_MAX_OVERLAP, FP_ONE_MATERIAL, FP_SKIN_DECK, FP_DT_MAX, FP_P_GRAIN, FP_P_WALL, FP_P_BODY,
     FP_DT_NEXT, IP_NX, IP_NY, IP_NZ, IP_FRICTION, IP_GRAVITY, IP_WALLS, IP_FLAGS, IP_REBUILDS, IP_REBUILD,
     IP_NEED, IP_SLOW_AXIS, IP_SINCE_BUILD, IP_SINCE_DT, ALPHA_NORMAL, ALPHA_PAPER, ALPHA_TANGENT,
-    FRICTION_OFF, FRICTION_CAP_ELASTIC, FRICTION_CAP_TOTAL, PACKAGE_STAMP)  # noqa: F401
-from .contact import (_hertz, _contact_py, _contact_inline, _contact)  # noqa: F401
+    ALPHA_ROLLING, FRICTION_OFF, FRICTION_CAP_ELASTIC, FRICTION_CAP_TOTAL, FRICTION_CAP, FRICTION_ROLLING,
+    PACKAGE_STAMP)  # noqa: F401
+from .contact import (_hertz, _rolling, _contact_py, _contact_inline, _contact)  # noqa: F401
 from .blocks import (nblocks, BALANCE_STEPS, BALANCE_TOL, _block_rows, _cross_slots, _balance)  # noqa: F401
 from .cells import (CUT_SWITCH, cell_axes, _slab, _cell_of, slowest_axis, bin_particles, search_chunks,
     scan_pairs, _copy_rows, _permute_vec, _permute_sca, _permute_int, _transfer_history, _near_wall,
     rebuild, SKIN_LONG, SKIN_SHORT, SKIN_STEP, SKIN_MIN)  # noqa: F401
-from .pairs import (BATCH, BST, NGF, NOF, _gather, _put_lane, _peek_history, _take_history, _one_material,
+from .pairs import (BATCH, BST, NGF, NOF, NOF_BASE, _gather, _put_lane, _peek_history, _take_history, _one_material,
     _lanes, _batch, _xflush, _cross_eval, _flush, _pair_block, pair_forces)  # noqa: F401
 from .walls import (_wall_slots)  # noqa: F401
 from .bodies import (body_forces, _kick_bodies)  # noqa: F401

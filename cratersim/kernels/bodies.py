@@ -5,15 +5,18 @@ import math
 
 from numba import njit
 
-from .contact import _contact
-from .jit import ALPHA_NORMAL, ALPHA_TANGENT, JIT, JITF, _without_nrt
+from .contact import _contact, _rolling
+from .jit import ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_ROLLING, JIT, JITF, _without_nrt
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, fric, bovl):
-    """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance)."""
+    """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance).
+    With rolling resistance (jit.FRICTION_ROLLING) bt[k, 3:6] is the rolling torque M on the body
+    (-M on the grain; contact._rolling) and bhist[k, 3:6] its spring."""
     nb = bpos.shape[0]
+    roll = (fric & FRICTION_ROLLING) != 0
     for b in range(nb):
         for k in range(bstart[b], bstart[b + 1]):
             i = bcand[k]
@@ -38,6 +41,10 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
                     bt[k, 0] = 0.0
                     bt[k, 1] = 0.0
                     bt[k, 2] = 0.0
+                    if roll:
+                        for c in range(3, 6):
+                            bhist[k, c] = 0.0
+                            bt[k, c] = 0.0
                 continue
             dist = math.sqrt(d2)
             nx = dx / dist
@@ -84,6 +91,21 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
                 bt[k, 0] = ny * gz - nz * gy
                 bt[k, 1] = nz * gx - nx * gz
                 bt[k, 2] = nx * gy - ny * gx
+            if roll:
+                # i the grain, j the body: the grain's spin less the body's
+                mx, my, mz, wr, rx, ry, rz = _rolling(
+                    nx, ny, nz, dn, reff, meff, vx * nx + vy * ny + vz * nz, est[mi_, mb_], alph[mi_, mb_, ALPHA_NORMAL],
+                    alph[mi_, mb_, ALPHA_ROLLING], dt, omg[i, 0] - bomg[b, 0], omg[i, 1] - bomg[b, 1],
+                    omg[i, 2] - bomg[b, 2], (omg[i, 0] + dw[i, 0]) - (bomg[b, 0] + bdw[b, 0]),
+                    (omg[i, 1] + dw[i, 1]) - (bomg[b, 1] + bdw[b, 1]), (omg[i, 2] + dw[i, 2]) - (bomg[b, 2] + bdw[b, 2]),
+                    bhist[k, 3], bhist[k, 4], bhist[k, 5], fric)
+                bt[k, 3] = mx
+                bt[k, 4] = my
+                bt[k, 5] = mz
+                bhist[k, 3] = rx
+                bhist[k, 4] = ry
+                bhist[k, 5] = rz
+                bdis[k, 1] = dst + wr
 
 
 @njit(**JIT, no_cpython_wrapper=True)

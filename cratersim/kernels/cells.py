@@ -7,7 +7,7 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import _cross_slots
-from .jit import (CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN, FP_SKIN,
+from .jit import (FRICTION_ROLLING, CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN, FP_SKIN,
     IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
 
 
@@ -225,7 +225,9 @@ def _permute_int(a, order, itmp):
 
 @njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
-    """New pair (a, b) takes the history of the same particles' pair in the old list."""
+    """New pair (a, b) takes the history of the same particles' pair in the old list (all its
+    columns: the rolling spring's too, which changes sign with the pair's order as h does)."""
+    roll = hist.shape[1] > 3
     for a in prange(n):
         oa = order[a]
         for k in range(nstart[a], nstart[a + 1]):
@@ -241,11 +243,17 @@ def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
             hist[k, 0] = 0.0
             hist[k, 1] = 0.0
             hist[k, 2] = 0.0
+            if roll:
+                for c in range(3, 6):
+                    hist[k, c] = 0.0
             for q in range(old_start[lo], old_start[lo + 1]):
                 if old_j[q] == hi:
                     hist[k, 0] = sgn * old_hist[q, 0]
                     hist[k, 1] = sgn * old_hist[q, 1]
                     hist[k, 2] = sgn * old_hist[q, 2]
+                    if roll:
+                        for c in range(3, 6):
+                            hist[k, c] = sgn * old_hist[q, c]
                     break
 
 
@@ -280,6 +288,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     """
     n = pos.shape[0]
     fric = ip[IP_FRICTION] != 0
+    roll = (ip[IP_FRICTION] & FRICTION_ROLLING) != 0  # the histories have 6 columns (3 more: the rolling spring)
     ip[IP_SLOW_AXIS] = slowest_axis(pos, fp_, ip)
     bin_particles(pos, fp_, ip, cellid, cell_start, order)
     # (a run-time flag, not a literal: literal True / False would compile scan_pairs twice)
@@ -332,12 +341,16 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     # written to entry w, which the next one overwrites if it has no history, hence one entry
     # more than m)
     m = 0
-    if fric:
+    if fric and not roll:
         for k in range(nstart[n]):
             m += 1 if abs(hist[k, 0]) + abs(hist[k, 1]) + abs(hist[k, 2]) > 0.0 else 0
+    elif roll:
+        for k in range(nstart[n]):
+            m += 1 if (abs(hist[k, 0]) + abs(hist[k, 1]) + abs(hist[k, 2]) + abs(hist[k, 3]) + abs(hist[k, 4])
+                       + abs(hist[k, 5])) > 0.0 else 0
     old_start = np.empty(n + 1, np.int64)
     old_j = np.empty(m + 1, np.int32)
-    old_hist = np.empty((m + 1, 3))
+    old_hist = np.empty((m + 1, hist.shape[1]))
     w = 0
     for i in range(n):
         old_start[i] = w
@@ -350,7 +363,12 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                 old_hist[w, 0] = h0
                 old_hist[w, 1] = h1
                 old_hist[w, 2] = h2
-                w += 1 if abs(h0) + abs(h1) + abs(h2) > 0.0 else 0
+                live = abs(h0) + abs(h1) + abs(h2)
+                if roll:
+                    for c in range(3, 6):
+                        old_hist[w, c] = hist[k, c]
+                        live += abs(hist[k, c])
+                w += 1 if live > 0.0 else 0
     old_start[n] = w
     nbo = bstart[nb] if nb > 0 else 0
     if nb > 0:
@@ -362,6 +380,9 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                 bold_hist[k, 0] = bhist[k, 0]
                 bold_hist[k, 1] = bhist[k, 1]
                 bold_hist[k, 2] = bhist[k, 2]
+                if roll:
+                    for c in range(3, 6):
+                        bold_hist[k, c] = bhist[k, c]
     # permute the particle state into cell order
     _permute_vec_(pos, order, tmp)
     _permute_vec_(vel, order, tmp)
@@ -433,10 +454,16 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                         bhist[k, 0] = bold_hist[q, 0]
                         bhist[k, 1] = bold_hist[q, 1]
                         bhist[k, 2] = bold_hist[q, 2]
+                        if roll:
+                            for c in range(3, 6):
+                                bhist[k, c] = bold_hist[q, c]
                     else:
                         bhist[k, 0] = 0.0
                         bhist[k, 1] = 0.0
                         bhist[k, 2] = 0.0
+                        if roll:
+                            for c in range(3, 6):
+                                bhist[k, c] = 0.0
                 for q in range(bold_start[b], bold_start[b + 1]):
                     mark[bold_cand[q]] = -1
     # wall slots in the new indexing, with their history (mark: old grain -> old slot)
@@ -451,7 +478,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
             q = mark[order[a]]
             if fric:
                 for ww in range(6):
-                    for d in range(3):
+                    for d in range(whist.shape[2]):  # (6 with the rolling spring)
                         whist[w, ww, d] = old_wh[q, ww, d] if q >= 0 else 0.0
             w += 1
     wnum[0] = w

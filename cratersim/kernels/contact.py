@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from .jit import FRICTION_CAP_TOTAL, JIT, JITF
+from .jit import FRICTION_CAP, FRICTION_CAP_TOTAL, JIT, JITF
 
 
 # wall planes: index -> (axis, side) ; side 0: plane at 0 with normal +axis; side 1: plane at L, normal -axis
@@ -94,7 +94,7 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     # FRICTION_CAP_TOTAL (contact.friction_cap = "normal"): the limit is mu times the total
     # normal force, dashpot included, as LIGGGHTS and LAMMPS take it; else mu times the elastic
     # part (the paper, docs/model.md sec. 2)
-    cap = mu * (fn if fric == FRICTION_CAP_TOTAL else fel)
+    cap = mu * (fn if (fric & FRICTION_CAP) == FRICTION_CAP_TOTAL else fel)
     # the slider: when the spring's force exceeds the limit (the paper's rule: the tangential
     # ELASTIC force against it; LIGGGHTS' too), the spring is rescaled to hold exactly the
     # limit and the force is the limit, no dashpot.  Else the force is spring + dashpot, cut
@@ -122,6 +122,60 @@ def _hertz(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, 
     hz = hz * r if slide else hz
     work_t = (gx * wx + gy * wy + gz * wz) * dt
     return fx + gx, fy + gy, fz + gz, gx, gy, gz, dis_n, work_t, hx, hy, hz
+
+
+@njit(inline="always", **JIT)
+def _rolling(nx, ny, nz, dn, reff, meff, vdot, est, alpha, mur, dt, wrx, wry, wrz, urx, ury, urz, rx, ry, rz, fric):
+    """The rolling resistance of one contact (docs/model.md sec. 2, rolling): an elastic-plastic
+    rolling spring as LIGGGHTS' epsd2, M = k_r theta, k_r = 2.25 k_n mu_r^2 R*^2, |M| capped at
+    mu_r R* F_n (F_n the normal force the friction cap takes: elastic or total, fric).
+
+    n, dn, reff, meff, vdot (the relative velocity's normal part), est, alpha: as _hertz has them.
+    wr: the angular velocity of i less that of j at the half step (it integrates the rolling
+    rotation theta, as v the tangential spring); ur: the same at the full step (the work).
+    r: theta before this step (the history, rad).  theta is kept in the tangent plane and, as
+    the tangential spring, keeps its torque while k_r grows with the overlap.  Returns the
+    torque M (on j; -M on i), the work done on the rolling spring this step (dissipation =
+    that work minus the change of its energy k_r theta^2 / 2, see solver) and theta after it.
+    mu_r = 0: no torque, theta kept at zero.  Written with selects, as _hertz."""
+    sq = math.sqrt(reff * dn)
+    kn = 4.0 / 3.0 * est * sq
+    fel = kn * dn
+    fn = fel - alpha * math.sqrt(meff * kn) * vdot
+    fn = 0.0 if fn < 0.0 else fn
+    fcap = fn if (fric & FRICTION_CAP) == FRICTION_CAP_TOTAL else fel
+    kr = 2.25 * kn * (mur * reff) ** 2
+    rn = rx * nx + ry * ny + rz * nz
+    rx -= rn * nx
+    ry -= rn * ny
+    rz -= rn * nz
+    dold = dn + vdot * dt
+    sl = math.sqrt(dold / dn)
+    sl = sl if dold > 0.0 else 0.0
+    load = vdot < 0.0
+    rx = rx * sl if load else rx
+    ry = ry * sl if load else ry
+    rz = rz * sl if load else rz
+    wn = wrx * nx + wry * ny + wrz * nz
+    rx += (wrx - wn * nx) * dt
+    ry += (wry - wn * ny) * dt
+    rz += (wrz - wn * nz) * dt
+    mx = kr * rx
+    my = kr * ry
+    mz = kr * rz
+    cap = mur * reff * fcap
+    m2 = mx * mx + my * my + mz * mz
+    slide = m2 > cap * cap
+    f = cap / math.sqrt(m2) if slide else 1.0
+    mx *= f
+    my *= f
+    mz *= f
+    live = kr > 0.0
+    rx = rx * f if live else 0.0
+    ry = ry * f if live else 0.0
+    rz = rz * f if live else 0.0
+    work = (mx * urx + my * ury + mz * urz) * dt
+    return mx, my, mz, work, rx, ry, rz
 
 
 def _contact_py(nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est, ktr, alpha, alpha_t, mu, dt,

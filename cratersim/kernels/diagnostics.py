@@ -6,7 +6,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .jit import FP_LX, FP_LY, FP_LZ, IP_FRICTION, IP_WALLS, JIT, _without_nrt
+from .jit import ALPHA_ROLLING, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_FRICTION, IP_WALLS, JIT, _without_nrt
 
 
 @njit(parallel=True, **JIT)
@@ -28,14 +28,16 @@ def first_nonfinite(pos, vel):
 
 @njit(**_without_nrt(), **JIT)
 def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw, ktrw, fp_, ip,
-                   bpos, brad, bmat, bstart, bcand, bhist):
+                   bpos, brad, bmat, bstart, bcand, bhist, alph, alphw):
     """Elastic energy: normal (Hertz, all contacts), tangential springs of grain pairs and bodies,
-    tangential springs at walls; serial, deterministic."""
+    tangential springs at walls; serial, deterministic.  With rolling resistance the rolling
+    springs' energy k_r theta^2 / 2 (contact._rolling) counts with the tangential springs'."""
     n = pos.shape[0]
     en = 0.0
     et = 0.0
     etw = 0.0
     fric = ip[IP_FRICTION] != 0
+    roll = (ip[IP_FRICTION] & FRICTION_ROLLING) != 0
     cnt = 0
     for i in range(n):
         for k in range(nstart[i], nstart[i + 1]):
@@ -50,6 +52,9 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 if fric:
                     ks = ktr[mat[i], mat[j]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
                     et += 0.5 * ks * (hist[k, 0] ** 2 + hist[k, 1] ** 2 + hist[k, 2] ** 2)
+                if roll:
+                    kr = 2.25 * 4.0 / 3.0 * e * math.sqrt(reff * dn) * (alph[mat[i], mat[j], ALPHA_ROLLING] * reff) ** 2
+                    et += 0.5 * kr * (hist[k, 3] ** 2 + hist[k, 4] ** 2 + hist[k, 5] ** 2)
     mask = ip[IP_WALLS]
     L = (fp_[FP_LX], fp_[FP_LY], fp_[FP_LZ])
     cw = 0
@@ -69,6 +74,9 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                     s = wslot[i]
                     if s >= 0:
                         etw += 0.5 * ks * (whist[s, w, 0] ** 2 + whist[s, w, 1] ** 2 + whist[s, w, 2] ** 2)
+                        if roll:
+                            kr = 2.25 * 4.0 / 3.0 * e * math.sqrt(rad[i] * dn) * (alphw[mat[i], ALPHA_ROLLING] * rad[i]) ** 2
+                            etw += 0.5 * kr * (whist[s, w, 3] ** 2 + whist[s, w, 4] ** 2 + whist[s, w, 5] ** 2)
     cb = 0
     for b in range(bpos.shape[0]):
         for k in range(bstart[b], bstart[b + 1]):
@@ -83,6 +91,9 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 if fric:
                     ks = ktr[mat[i], bmat[b]] * 4.0 / 3.0 * e * math.sqrt(reff * dn)
                     et += 0.5 * ks * (bhist[k, 0] ** 2 + bhist[k, 1] ** 2 + bhist[k, 2] ** 2)
+                if roll:
+                    kr = 2.25 * 4.0 / 3.0 * e * math.sqrt(reff * dn) * (alph[mat[i], bmat[b], ALPHA_ROLLING] * reff) ** 2
+                    et += 0.5 * kr * (bhist[k, 3] ** 2 + bhist[k, 4] ** 2 + bhist[k, 5] ** 2)
     return en, et, etw, cnt, cw, cb
 
 

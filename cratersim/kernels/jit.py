@@ -102,6 +102,8 @@ IP_SINCE_DT = 12     # steps since the adaptive time step last looked (DT_EVERY)
 ALPHA_NORMAL = 0     # the normal dashpot's multiplier (physics.contact.damping_alpha)
 ALPHA_PAPER = 1      # the paper's linear-oscillator value (alpha_paper)
 ALPHA_TANGENT = 2    # the tangential one times sqrt(k_s / k_n), as _hertz takes it
+ALPHA_ROLLING = 3    # not a damping multiplier: the rolling friction coefficient mu_r of the pair
+                     # (contact.rolling_friction), kept in this table, which every contact kernel takes
 
 # the friction code, ip[IP_FRICTION], that the contact kernels take as `fric`: no friction (no
 # tangential springs, no torques), or the Coulomb limit mu times the elastic normal force
@@ -110,6 +112,11 @@ ALPHA_TANGENT = 2    # the tangential one times sqrt(k_s / k_n), as _hertz takes
 FRICTION_OFF = 0
 FRICTION_CAP_ELASTIC = 1
 FRICTION_CAP_TOTAL = 2
+FRICTION_CAP = 3     # the bits of the cap (fric & FRICTION_CAP: one of the two above)
+# a bit beside the cap: rolling resistance (contact.rolling_friction > 0 somewhere), the
+# elastic-plastic rolling spring of contact._rolling, whose 3 more history values widen every
+# history array from 3 to 6 (state.State(roll=True)); without it nothing of it is computed
+FRICTION_ROLLING = 4
 
 
 # ---- the cache key ---------------------------------------------------------------------------

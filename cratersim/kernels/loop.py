@@ -11,7 +11,7 @@ from .cells import (SKIN_LONG, SKIN_MIN, SKIN_SHORT, SKIN_STEP, _copy_rows, _per
     _permute_vec, _transfer_history, rebuild, scan_pairs)
 from .integrator import DT_EVERY, KICK, KICK_DRIFT, KICK_KICK_DRIFT, _closing, _max_of, dt_rule, integrate
 from .jit import (BAD_VALUE, DT_CHANGE, FP_DT, FP_DT_MAX, FP_DT_NEXT, FP_G, FP_MAX_OVERLAP, FP_ONE_MATERIAL,
-    FP_SKIN, FP_SKIN_DECK, IP_FLAGS, IP_GRAVITY, IP_REBUILD, IP_SINCE_BUILD, IP_SINCE_DT, IP_FRICTION,
+    FP_SKIN, FP_SKIN_DECK, FRICTION_ROLLING, IP_FLAGS, IP_GRAVITY, IP_REBUILD, IP_SINCE_BUILD, IP_SINCE_DT, IP_FRICTION,
     IP_WALLS, JIT, OK, OVERLAP, _without_nrt)
 from .pairs import _cross_eval, _pair_block, pair_forces
 from .walls import _wall_slots
@@ -191,6 +191,13 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
                         btrq[b, 0] += cb * bt[k, 0]
                         btrq[b, 1] += cb * bt[k, 1]
                         btrq[b, 2] += cb * bt[k, 2]
+                        if fric & FRICTION_ROLLING:
+                            trq[i, 0] -= bt[k, 3]  # the rolling torque (kernels.body_forces)
+                            trq[i, 1] -= bt[k, 4]
+                            trq[i, 2] -= bt[k, 5]
+                            btrq[b, 0] += bt[k, 3]
+                            btrq[b, 1] += bt[k, 4]
+                            btrq[b, 2] += bt[k, 5]
                     bacc[b, 0] += bdis[k, 0]
                     bacc[b, 1] += bdis[k, 1]
                     if bovl[k] > ovl[i]:

@@ -7,8 +7,9 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import BALANCE_STEPS, _balance, _block_rows
-from .contact import _hertz
-from .jit import ALPHA_NORMAL, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, IP_WALLS, JITF, _cycles, _without_nrt
+from .contact import _hertz, _rolling
+from .jit import (ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_WALLS, JITF,
+    _cycles, _without_nrt)
 
 
 # ----------------------------------------------------------------------------------------
@@ -19,13 +20,15 @@ from .jit import ALPHA_NORMAL, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, IP_WALLS, JIT
 # G[f * BST + q]), and _batch evaluates the lanes in one loop that LLVM vectorises (4 contacts
 # per AVX2 instruction).  A contact is a long chain of dependent square roots and divisions;
 # one at a time it leaves the FP units waiting.  BST is a compile-time constant, so that LLVM
-# sees that the fields do not overlap, and not a power of two, so that the 33 fields do not share L1 cache sets.
+# sees that the fields do not overlap, and not a power of two, so that the fields do not share L1 cache sets.
 BATCH = 256  # lanes of a batch (touching pairs, cross pairs included), summed by one flush
 BST = 264
 # a batch's gathered fields, G[f * BST + q] for lane q: the distance vector d (j minus i), the
 # radii, the masses, the relative velocity at the half step v and the full step u (j minus i),
 # the spins w and their half-kicks dw of i and j, the pair's constants (E*, k_s/k_n, the damping
-# multipliers jit.ALPHA_NORMAL and ALPHA_TANGENT, mu) and the tangential spring h (the history)
+# multipliers jit.ALPHA_NORMAL and ALPHA_TANGENT, mu) and the tangential spring h (the history);
+# with rolling resistance (jit.FRICTION_ROLLING) also mu_r and the rolling spring's rotation
+# theta (history columns 3..5), fields no other case gathers
 G_DX = 0
 G_DY = 1
 G_DZ = 2
@@ -59,10 +62,16 @@ G_MU = 29
 G_HX = 30
 G_HY = 31
 G_HZ = 32
-NGF = 33
+G_MUR = 33
+G_RX = 34
+G_RY = 35
+G_RZ = 36
+NGF = 37
 # its results, O[f * BST + q] (the cross pairs' slot columns of xc in the same order): the force
 # on i, n x g (g the tangential force on i, for the torques), the lever arms ci and cj, the normal
-# dashpot's dissipation and the tangential work of the step, overlap / smaller radius, the new h
+# dashpot's dissipation and the tangential work of the step (the rolling spring's work included),
+# overlap / smaller radius, the new h; with rolling resistance the rolling torque M on j (-M on
+# i) and the new theta (xc has NOF columns with it, NOF_BASE without)
 O_FX = 0
 O_FY = 1
 O_FZ = 2
@@ -77,7 +86,14 @@ O_OVER = 10
 O_HX = 11
 O_HY = 12
 O_HZ = 13
-NOF = 14
+NOF_BASE = 14
+O_MX = 14
+O_MY = 15
+O_MZ = 16
+O_RX = 17
+O_RY = 18
+O_RZ = 19
+NOF = 20
 
 
 @njit(inline="always", **JITF)
@@ -106,6 +122,8 @@ def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fr
         G[G_ALPHA_N * BST + q] = alph[a, b, ALPHA_NORMAL]
         G[G_ALPHA_T * BST + q] = alph[a, b, ALPHA_TANGENT]
         G[G_MU * BST + q] = mu[a, b]
+        if fric & FRICTION_ROLLING:
+            G[G_MUR * BST + q] = alph[a, b, ALPHA_ROLLING]
     if fric:
         G[G_WIX * BST + q] = omg[i, 0]
         G[G_WIY * BST + q] = omg[i, 1]
@@ -133,22 +151,30 @@ def _put_lane(G, E, ul, dx, dy, dz, tag, i, j):
 
 
 @njit(inline="always", **JITF)
-def _peek_history(G, ul, hist, k):
+def _peek_history(G, ul, hist, k, roll):
     """The history of pair k into lane ul, read only (a cross pair: both its blocks read it during
-    the pass; pair_forces writes it, new or cleared, after)."""
+    the pass; pair_forces writes it, new or cleared, after); roll: the rolling spring's too."""
     G[G_HX * BST + ul] = hist[k, 0]
     G[G_HY * BST + ul] = hist[k, 1]
     G[G_HZ * BST + ul] = hist[k, 2]
+    if roll:
+        G[G_RX * BST + ul] = hist[k, 3]
+        G[G_RY * BST + ul] = hist[k, 4]
+        G[G_RZ * BST + ul] = hist[k, 5]
 
 
 @njit(inline="always", **JITF)
-def _take_history(G, ul, hist, k):
+def _take_history(G, ul, hist, k, roll):
     """The history of pair k goes with lane ul; a pair that does not touch keeps it cleared (a
     touching one gets its new history when the batch is summed)."""
-    _peek_history(G, ul, hist, k)
+    _peek_history(G, ul, hist, k, roll)
     hist[k, 0] = 0.0
     hist[k, 1] = 0.0
     hist[k, 2] = 0.0
+    if roll:
+        hist[k, 3] = 0.0
+        hist[k, 4] = 0.0
+        hist[k, 5] = 0.0
 
 
 @njit(**JITF, no_cpython_wrapper=True)
@@ -163,6 +189,7 @@ def _one_material(G, one, est, ktr, alph, mu):
             G[G_ALPHA_N * BST + q] = alph[a, a, ALPHA_NORMAL]
             G[G_ALPHA_T * BST + q] = alph[a, a, ALPHA_TANGENT]
             G[G_MU * BST + q] = mu[a, a]
+            G[G_MUR * BST + q] = alph[a, a, ALPHA_ROLLING]
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
@@ -186,7 +213,8 @@ def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, 
 def _batch(m, G, O, dt, fric):
     """Evaluate lanes 0..m-1 of a gathered batch G into O (fields: NGF, NOF).  One contact
     point in the middle of the overlap: lever arms ci + cj = distance, so that contact moments
-    balance and angular momentum is conserved."""
+    balance and angular momentum is conserved (the rolling torques are equal and opposite)."""
+    roll = (fric & FRICTION_ROLLING) != 0
     for q in range(m):
         dx = G[G_DX * BST + q]
         dy = G[G_DY * BST + q]
@@ -250,6 +278,28 @@ def _batch(m, G, O, dt, fric):
         O[O_HX * BST + q] = hx
         O[O_HY * BST + q] = hy
         O[O_HZ * BST + q] = hz
+        if roll:
+            # the rolling spring: the spins of i less those of j, at the half and the full step
+            wix = G[G_WIX * BST + q]
+            wiy = G[G_WIY * BST + q]
+            wiz = G[G_WIZ * BST + q]
+            wjx = G[G_WJX * BST + q]
+            wjy = G[G_WJY * BST + q]
+            wjz = G[G_WJZ * BST + q]
+            mx, my, mz, wr, rx, ry, rz = _rolling(
+                nx, ny, nz, dn, reff, meff, vx * nx + vy * ny + vz * nz, G[G_EST * BST + q], G[G_ALPHA_N * BST + q],
+                G[G_MUR * BST + q], dt, wix - wjx, wiy - wjy, wiz - wjz,
+                (wix + G[G_DWIX * BST + q]) - (wjx + G[G_DWJX * BST + q]),
+                (wiy + G[G_DWIY * BST + q]) - (wjy + G[G_DWJY * BST + q]),
+                (wiz + G[G_DWIZ * BST + q]) - (wjz + G[G_DWJZ * BST + q]),
+                G[G_RX * BST + q], G[G_RY * BST + q], G[G_RZ * BST + q], fric)
+            O[O_WORK_T * BST + q] = dst + wr
+            O[O_MX * BST + q] = mx
+            O[O_MY * BST + q] = my
+            O[O_MZ * BST + q] = mz
+            O[O_RX * BST + q] = rx
+            O[O_RY * BST + q] = ry
+            O[O_RZ * BST + q] = rz
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
@@ -258,9 +308,10 @@ def _xflush(m, G, O, E, xc, dt, fric):
     history too (columns 11-13: the pair's row block reads hist meanwhile; pair_forces copies
     it back after the pass)."""
     _batch(m, G, O, dt, fric)
+    nc = (NOF if (fric & FRICTION_ROLLING) != 0 else NOF_BASE) if fric else O_HX
     for q in range(m):
         s = np.uint64(E[0, q])
-        for c in range(NOF if fric else O_HX):
+        for c in range(nc):
             xc[s, c] = O[c * BST + q]
 
 
@@ -271,6 +322,7 @@ def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist
     one) into their slots of xc (column 10 = -1: the pair does not touch), in batches, for the
     block's column sums (pair_forces).  The row's block evaluates the same pairs from the same
     inputs with the same code for its row sums, so the two agree to the bit."""
+    roll = (fric & FRICTION_ROLLING) != 0
     m = np.int64(0)  # not a literal 0: numba would compile the batch kernels for it too
     for s in range(s0, s1):
         # every slot is written to lane m, which the next one overwrites if the pair does
@@ -286,7 +338,7 @@ def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist
         ul = np.uint64(m)
         _put_lane(G, E, ul, dx, dy, dz, s, i, j)
         if fric:
-            _peek_history(G, ul, hist, k)
+            _peek_history(G, ul, hist, k, roll)
         xc[us, O_OVER] = -1.0
         m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
         if m == BATCH:
@@ -307,6 +359,7 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
     stay in R.  Returns upto."""
     if nl > 0:
         _batch(nl, G, O, dt, fric)
+    roll = (fric & FRICTION_ROLLING) != 0
     fxi = R[0]
     fyi = R[1]
     fzi = R[2]
@@ -369,6 +422,13 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
                 hist[uk, 0] = O[O_HX * BST + q]
                 hist[uk, 1] = O[O_HY * BST + q]
                 hist[uk, 2] = O[O_HZ * BST + q]
+                if roll:
+                    colt[uj, 0] += O[O_MX * BST + q]  # the rolling torque on j
+                    colt[uj, 1] += O[O_MY * BST + q]
+                    colt[uj, 2] += O[O_MZ * BST + q]
+                    hist[uk, 3] = O[O_RX * BST + q]
+                    hist[uk, 4] = O[O_RY * BST + q]
+                    hist[uk, 5] = O[O_RZ * BST + q]
         fxi += fx
         fyi += fy
         fzi += fz
@@ -386,6 +446,10 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
             txi += ci * cx
             tyi += ci * cy
             tzi += ci * cz
+            if roll:
+                txi -= O[O_MX * BST + q]  # and on i
+                tyi -= O[O_MY * BST + q]
+                tzi -= O[O_MZ * BST + q]
     R[0] = fxi
     R[1] = fyi
     R[2] = fzi
@@ -410,6 +474,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     run over it.  The counting, not the split, was the cost: do not give this function NRT back
     (docs/performance.md)."""
     R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
+    roll = (fric & FRICTION_ROLLING) != 0
     _one_material(G, one, est, ktr, alph, mu)
     if not direct:
         # the cross pairs into this block's columns (rows of earlier blocks) into their slots
@@ -433,6 +498,10 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
                         tx += xc[uq, O_CJ] * xc[uq, O_NGX]
                         ty += xc[uq, O_CJ] * xc[uq, O_NGY]
                         tz += xc[uq, O_CJ] * xc[uq, O_NGZ]
+                        if roll:
+                            tx += xc[uq, O_MX]
+                            ty += xc[uq, O_MY]
+                            tz += xc[uq, O_MZ]
         colf[j, 0] = fx
         colf[j, 1] = fy
         colf[j, 2] = fz
@@ -469,9 +538,9 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
             _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
             if fric:
                 if j < hi:
-                    _take_history(G, ul, hist, uk)
+                    _take_history(G, ul, hist, uk, roll)
                 else:
-                    _peek_history(G, ul, hist, uk)
+                    _peek_history(G, ul, hist, uk, roll)
             nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
             if nl == BATCH:
                 _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
@@ -520,7 +589,8 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
     walk lists them in row order and a flush sums them in that order.  Each block has its batch
     buffers (batg, bato, bent, bsum: as many as the state has blocks, nblocks).
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, the
-    relative overlap (-1: the pair does not touch), the new history (3).
+    relative overlap (-1: the pair does not touch), the new history (3); with rolling
+    resistance the rolling torque on j (3) and the new rolling history (3).
     After its rows, each block does the wall contacts of its grains (_wall_slots on
     the slots of grains lo..hi-1: wgrain is in grain order) and takes the largest relative
     overlap of its grains (bsum[blk, 9]; columns 10 and 11: the cycle counter at its start and
@@ -558,6 +628,10 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
             hist[k, 0] = xc[uq, O_HX] if t else 0.0
             hist[k, 1] = xc[uq, O_HY] if t else 0.0
             hist[k, 2] = xc[uq, O_HZ] if t else 0.0
+            if (fric & FRICTION_ROLLING) != 0:
+                hist[k, 3] = xc[uq, O_RX] if t else 0.0
+                hist[k, 4] = xc[uq, O_RY] if t else 0.0
+                hist[k, 5] = xc[uq, O_RZ] if t else 0.0
     if not direct and bsum[nb - 1, 13] >= BALANCE_STEPS:
         # (after the histories' copy back: that reads the cross slots of this pass)
         _balance(nstart, nj, n, bsum, trs, xk, xr)

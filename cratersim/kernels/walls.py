@@ -6,8 +6,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import _contact_inline
-from .jit import ALPHA_NORMAL, ALPHA_TANGENT, JITF, _without_nrt
+from .contact import _contact_inline, _rolling
+from .jit import ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_ROLLING, JITF, _without_nrt
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
@@ -17,7 +17,10 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
     grains).  A grain has a slot when it was within reach of a wall at the last list build: no
     other grain can touch one before the next build.  A slot writes only its own grain's rows.
     (A function, not a parallel loop's body: numba's parfor passes made that compile longer
-    and the code slower; docs/performance.md.)"""
+    and the code slower; docs/performance.md.)  With rolling resistance (jit.FRICTION_ROLLING) the
+    wall's rolling torque on the grain (contact._rolling, R* = the grain's radius, the wall still)
+    goes with the tangential torque, its spring in whist[s, w, 3:6]."""
+    roll = (fric & FRICTION_ROLLING) != 0
     for s in range(lo, hi):
         i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
         ri = rad[i]
@@ -51,6 +54,10 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                     whist[s, w, 0] = 0.0
                     whist[s, w, 1] = 0.0
                     whist[s, w, 2] = 0.0
+                    if roll:
+                        whist[s, w, 3] = 0.0
+                        whist[s, w, 4] = 0.0
+                        whist[s, w, 5] = 0.0
                 continue
             if dn / ri > ovl[i]:
                 ovl[i] = dn / ri
@@ -99,6 +106,19 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                 tx_ = ci * (ny * gz - nz * gy)
                 ty_ = ci * (nz * gx - nx * gz)
                 tz_ = ci * (nx * gy - ny * gx)
+                if roll:
+                    # the rolling torque on the grain, -M (its work is booked with tdw's)
+                    mx, my, mz, _wr, rx, ry, rz = _rolling(
+                        nx, ny, nz, dn, ri, mi, vx * nx + vy * ny + vz * nz, estw[m], alphw[m, ALPHA_NORMAL],
+                        alphw[m, ALPHA_ROLLING], dt, omg[i, 0], omg[i, 1], omg[i, 2], omg[i, 0] + dw[i, 0],
+                        omg[i, 1] + dw[i, 1], omg[i, 2] + dw[i, 2], whist[s, w, 3], whist[s, w, 4], whist[s, w, 5],
+                        fric)
+                    whist[s, w, 3] = rx
+                    whist[s, w, 4] = ry
+                    whist[s, w, 5] = rz
+                    tx_ -= mx
+                    ty_ -= my
+                    tz_ -= mz
                 trq[i, 0] += tx_
                 trq[i, 1] += ty_
                 trq[i, 2] += tz_

@@ -46,8 +46,8 @@ _SHIFT = np.int64(1) << np.int64(31)
 
 def pair_table(st: State, authoritative_only: bool):
     """(key, value) of the live pair histories: key = lo * 2^31 + hi over particle ids, value
-    oriented from lo to hi.  authoritative_only: pairs that touch an owned grain."""
-    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    oriented from lo to hi (st.hw columns).  authoritative_only: pairs that touch an owned grain."""
+    empty = (np.zeros(0, np.int64), np.zeros((0, st.hw)))
     if not st.tangent:
         return empty
     n = st.n
@@ -67,7 +67,7 @@ def pair_table(st: State, authoritative_only: bool):
 
 
 def body_table(st: State):
-    empty = (np.zeros(0, np.int64), np.zeros((0, 3)))
+    empty = (np.zeros(0, np.int64), np.zeros((0, st.hw)))
     if not st.tangent or st.nb == 0:
         return empty
     keys, vals = [], []
@@ -196,6 +196,7 @@ class Engine:
         self.N = g.n
         self.nb = g.nb
         self.tangent = g.tangent
+        self.roll = g.roll
         self.dec = Decomposition(sim.deck.box.size, comm.size)
         self.rank = comm.rank
         self.fp = sim.fp.copy()
@@ -260,7 +261,8 @@ class Engine:
 
     def _install(self, parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, cand_cap):
         n = int(sum(p["pid"].shape[0] for p in parts))
-        st = State(n, self.nb, self.tangent, self.ncell, pair_cap=pair_cap, cand_cap=cand_cap if self.nb else 1)
+        st = State(n, self.nb, self.tangent, self.ncell, pair_cap=pair_cap, cand_cap=cand_cap if self.nb else 1,
+                   roll=self.roll)
         for k in parts[0]:
             if n:
                 st.set_column(k, np.concatenate([p[k] for p in parts]))

@@ -255,7 +255,9 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     s.nstart[:] = bs.nstart
     s.nj[:npair] = bs.nj[:npair]
     if s.tangent and bs.tangent:
-        s.hist[:npair] = bs.hist[:npair]
+        w = min(s.hw, bs.hw)  # a bed without rolling resistance: its rolling springs start at zero
+        s.hist[:npair] = 0.0
+        s.hist[:npair, :w] = bs.hist[:npair, :w]
         s.set_wall_history(bs.wall_history())  # completed by that first rebuild
     s.xref[:] = bs.xref
     sim.set_dt(ip["limits"].dt)

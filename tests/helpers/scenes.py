@@ -19,14 +19,16 @@ LIMESTONE = dict(density=2500.0, youngs_modulus=2.0e10, poisson_ratio=0.25)
 def make_deck(*, material=GLASS, radius=0.01, count=2, box=(0.1, 0.1, 0.1), restitution=1.0,
               friction=0.0, damping="calibrated", walls=False, wall_restitution=0.0,
               wall_friction=0.5, g=0.0, lid=False, max_overlap=0.5, radius_spread=0.0,
-              skin=0.3):
+              skin=0.3, rolling=0.0, wall_rolling=None):
     return validate({
         "box": {"size": list(box), "lid": lid},
         "particles": {"radius": radius, "count": count, "material": "grain",
                       "radius_spread": radius_spread},
         "materials": {"grain": dict(material)},
-        "contact": {"restitution": restitution, "friction": friction, "damping": damping},
-        "walls": {"enabled": walls, "restitution": wall_restitution, "friction": wall_friction},
+        "contact": {"restitution": restitution, "friction": friction, "damping": damping,
+                    "rolling_friction": rolling},
+        "walls": {"enabled": walls, "restitution": wall_restitution, "friction": wall_friction,
+                  "rolling_friction": wall_rolling},
         "gravity": {"g": g},
         "guard": {"max_overlap": max_overlap},
         "neighbour": {"skin": skin},
@@ -94,7 +96,7 @@ def cloud(n_side, radius, spread, spacing, speed, seed, centre=(0.5, 0.5, 0.5), 
     return pos, radii, vel, omg
 
 
-def walled_cloud(n_side, seed, radius=1e-3):
+def walled_cloud(n_side, seed, radius=1e-3, rolling=0.0):
     """A frictional glass cloud(n_side, ...) with slight overlaps in a box whose side walls and
     floor touch the outer grains (walls and grains e 0.2 / 0.4, mu 0.5, g), dt = t_c / 50 of a
     2 m/s Hertz collision: contacts and wall contacts from the first step.  Returns the
@@ -105,7 +107,7 @@ def walled_cloud(n_side, seed, radius=1e-3):
     pos, rad, vel, omg = cloud(n_side, radius, 0.2, spacing, 0.5, seed, centre=(L / 2, L / 2, L / 2))
     deck = make_deck(material=GLASS, radius=radius, count=len(rad), box=(L, L, 2 * L), restitution=0.4,
                      friction=0.5, walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8,
-                     radius_spread=0.2)
+                     radius_spread=0.2, rolling=rolling)
     sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
     m = sphere_mass(radius, GLASS["density"])
     E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]
@@ -113,7 +115,7 @@ def walled_cloud(n_side, seed, radius=1e-3):
     return sim
 
 
-def walled_column(axis, seed, n_short=5, n_long=15, radius=1e-3):
+def walled_column(axis, seed, n_short=5, n_long=15, radius=1e-3, rolling=0.0):
     """A frictional glass lattice n_short x n_short wide and n_long long along `axis` (0 x, 1 y,
     2 z), jittered, slightly overlapping, with random velocities and spins, in a box whose
     walls touch the outer grains (as walled_cloud; the box twice as high as the grains).  The
@@ -135,7 +137,8 @@ def walled_column(axis, seed, n_short=5, n_long=15, radius=1e-3):
     vel -= vel.mean(axis=0)
     omg = 0.5 / radius * rng.standard_normal((n, 3))
     deck = make_deck(material=GLASS, radius=radius, count=n, box=tuple(L), restitution=0.4, friction=0.5,
-                     walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8, radius_spread=0.2)
+                     walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8, radius_spread=0.2,
+                     rolling=rolling)
     sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
     m = sphere_mass(radius, GLASS["density"])
     E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]

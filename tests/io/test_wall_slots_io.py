@@ -2,20 +2,23 @@
 a state written before slots existed (a dense n x 6 x 3 wall history) still loads."""
 import h5py
 import numpy as np
+import pytest
 
 from helpers.scenes import walled_cloud
 
 
-def _scene():
-    sim = walled_cloud(6, 7)
+def _scene(rolling=0.0):
+    sim = walled_cloud(6, 7, rolling=rolling)
     sim.advance(200)
     return sim
 
 
-def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path):
+@pytest.mark.parametrize("rolling", [0.0, 0.3])
+def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path, rolling):
+    """(rolling: contact.rolling_friction, whose springs are 3 more history columns)"""
     from cratersim.io.files import read_state, save_state
     from cratersim.solver import Simulation
-    sim = _scene()
+    sim = _scene(rolling)
     dense = sim.state.wall_history()
     assert np.count_nonzero(dense) > 0                 # walls carry tangential springs
     with h5py.File(tmp_path / "s.h5", "w") as f:
@@ -27,6 +30,11 @@ def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path):
     assert np.array_equal(back.state.wgrain[:nw], sim.state.wgrain[:nw])
     assert np.array_equal(back.state.wslot, sim.state.wslot)
     assert np.array_equal(back.state.wall_history(), dense)
+    assert back.state.roll == (rolling > 0) and back.ip[3] == sim.ip[3]
+    if rolling:
+        assert np.any(dense[:, :, 3:] != 0.0), "the walls' rolling springs are loaded"
+        npair = int(sim.state.nstart[sim.state.n])
+        assert np.array_equal(back.state.hist[:npair], sim.state.hist[:npair])
     sim.advance(150)
     back.advance(150)
     for name in ("pos", "vel", "omg"):

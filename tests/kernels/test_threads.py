@@ -7,10 +7,10 @@ import pytest
 from helpers.scenes import walled_cloud, walled_column
 
 
-def _run(threads, nsteps=300):
+def _run(threads, nsteps=300, rolling=0.0):
     numba.set_num_threads(threads)
     assert numba.get_num_threads() == threads
-    sim = walled_cloud(7, 21)
+    sim = walled_cloud(7, 21, rolling=rolling)
     sim.advance(nsteps // 2)
     sim.ip[8] = 1                                  # force a rebuild (re-sort) mid-run as well
     sim.advance(nsteps - nsteps // 2)
@@ -19,9 +19,15 @@ def _run(threads, nsteps=300):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
-def test_bitwise_identical_one_and_two_threads():
-    s1, e1 = _run(1)
-    s2, e2 = _run(2)
+@pytest.mark.parametrize("rolling", [0.0, 0.3])
+def test_bitwise_identical_one_and_two_threads(rolling):
+    """(rolling: contact.rolling_friction, the rolling torques in the row and column sums)"""
+    s1, e1 = _run(1, rolling=rolling)
+    s2, e2 = _run(2, rolling=rolling)
+    numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+    assert s1.state.roll == (rolling > 0)
+    if rolling:
+        assert np.any(s1.state.hist[:, 3:] != 0.0) and int(s2.state.trs[s2.state.n]) > 0
     assert e1["contacts"] > 30 and e1["wall_contacts"] > 5, "the scene must be in contact"
     assert s1.ip[7] > 3, "several rebuilds"
     assert e1["dissipated_tangential"] > 0.0

@@ -7,7 +7,9 @@ SCENE: pile (grains fall into a pile: many lasting contacts), gas (no gravity, f
 bouncing between the walls: many migrations), body (a projectile falls into the pile),
 edge (grains exactly on the rank cut, at rest on the floor, one dropped on the middle one),
 fail (rank 1 raises: the job must abort, not hang), blowup (the pile with 40 times the
-stable dt: the stability guard must stop every rank with one message).  Rank 0 saves arrays by particle id.
+stable dt: the stability guard must stop every rank with one message).  A name ending in
+"_roll" (pile_roll, body_roll) is that scene with rolling resistance (contact.rolling_friction
+0.3: the rolling springs' histories migrate with the grains).  Rank 0 saves arrays by particle id.
 """
 import sys
 
@@ -40,6 +42,9 @@ DECK = dict(
 def main(scene, nsteps, out):
     comm = world()
     data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in DECK.items()}
+    if scene.endswith("_roll"):
+        scene = scene[: -len("_roll")]
+        data["contact"] = dict(data["contact"], rolling_friction=0.3)
     if scene == "gas":
         data["gravity"] = dict(g=0.0)
         data["particles"] = dict(data["particles"], count=400)
@@ -95,7 +100,7 @@ def main(scene, nsteps, out):
         np.savez(out, pos=sim.by_id("pos"), vel=sim.by_id("vel"), omg=sim.by_id("omg"),
                  cpg=sim.contacts_per_grain(), pid=np.sort(s.pid), e0=e0["total"], e1=e1["total"],
                  contacts=e1["contacts"], migrated=migrated,
-                 rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, **extra)
+                 rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, roll=int(s.roll), **extra)
 
 
 if __name__ == "__main__":

@@ -47,11 +47,14 @@ def scene(name, steps, ranks, tmp):
     return np.load(out)
 
 
-@pytest.mark.parametrize("name,steps,ranks", [("pile", 2000, 2), ("body", 3000, 2), ("body", 3000, 4)])
+@pytest.mark.parametrize("name,steps,ranks", [("pile", 2000, 2), ("body", 3000, 2), ("body", 3000, 4),
+                                              ("pile_roll", 2000, 2), ("body_roll", 3000, 2)])
 def test_one_and_n_ranks_agree_by_id(name, steps, ranks, tmp_path):
-    """2 ranks: two slabs; 4 ranks: 2 x 2 bricks (ghosts through edges and corners)."""
+    """2 ranks: two slabs; 4 ranks: 2 x 2 bricks (ghosts through edges and corners); _roll:
+    with rolling resistance."""
     a = scene(name, steps, 1, tmp_path)
     b = scene(name, steps, ranks, tmp_path)
+    assert int(a["roll"]) == int(b["roll"]) == int(name.endswith("_roll"))
     assert int(b["ranks"]) == ranks and int(a["ranks"]) == 1
     assert np.array_equal(a["pid"], np.arange(a["pid"].shape[0]))
     assert np.array_equal(b["pid"], a["pid"])
@@ -61,7 +64,7 @@ def test_one_and_n_ranks_agree_by_id(name, steps, ranks, tmp_path):
     assert np.array_equal(a["cpg"], b["cpg"])
     assert int(a["contacts"]) == int(b["contacts"]) > 100
     assert float(b["e1"]) == pytest.approx(float(a["e1"]), rel=1e-9)
-    if name == "body":
+    if name.startswith("body"):
         assert np.allclose(a["bpos"], b["bpos"], rtol=0, atol=1e-10)
         assert np.allclose(a["bvel"], b["bvel"], rtol=0, atol=1e-7)
         assert np.abs(a["bfrc"]).max() > 0  # the projectile is in contact across the cut

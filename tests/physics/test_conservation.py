@@ -2,6 +2,7 @@
 Newton's third law, and energy (epsilon = 1, mu = 0) at the integrator's order."""
 
 import numpy as np
+import pytest
 
 from helpers.scenes import (GLASS, cloud, e_star, hertz_theory, make_deck, make_simulation,
                             min_gap, momenta, sphere_mass)
@@ -17,15 +18,22 @@ def _tc(v):
     return hertz_theory(m / 2, R / 2, e_star(E, nu, E, nu), v)["t_c"]
 
 
-def _frictional_cloud(seed=5):
-    """216 polydisperse grains, touching and overlapping a little, random velocities and spins."""
+def _frictional_cloud(seed=5, rolling=0.0):
+    """216 polydisperse grains, touching and overlapping a little, random velocities and spins
+    (rolling: contact.rolling_friction)."""
     pos, rad, vel, omg = cloud(6, R, 0.2, 0.96, 1.0, seed, centre=CENTRE)
     assert -0.15 * R < min_gap(pos, rad) < 0.0
     deck = make_deck(material=GLASS, radius=R, count=len(rad), box=BOX, restitution=0.5,
-                     friction=0.5)
+                     friction=0.5, rolling=rolling)
     sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
     sim.set_dt(_tc(1.0) / 50)
     return sim
+
+
+def _rolling_at_work(sim):
+    """Whether some contact's rolling spring is loaded (history columns 3..5)."""
+    s = sim.state
+    return s.roll and bool(np.any(s.hist[: int(s.nstart[s.n]), 3:] != 0.0))
 
 
 def test_linear_momentum_conserved():
@@ -42,22 +50,27 @@ def test_linear_momentum_conserved():
     assert sim.energies()["dissipated_tangential"] > 0.0, "... with friction at work"
 
 
-def test_angular_momentum_conserved():
-    """L = sum m (x - c) x v + I omega, about a fixed point c, orbital and spin together."""
-    sim = _frictional_cloud()
+@pytest.mark.parametrize("rolling", [0.0, 0.3])
+def test_angular_momentum_conserved(rolling):
+    """L = sum m (x - c) x v + I omega, about a fixed point c, orbital and spin together (the
+    rolling torques are equal and opposite)."""
+    sim = _frictional_cloud(rolling=rolling)
     about = np.array(CENTRE)
     _, L0, _, L_scale = momenta(sim, about)
     worst = 0.0
+    rolled = False
     for _ in range(20):
         sim.advance(50)
+        rolled = rolled or _rolling_at_work(sim)
         _, L, _, _ = momenta(sim, about)
         worst = max(worst, float(np.abs(L - L0).max()) / L_scale)
     assert worst <= 1e-10, f"relative angular momentum error {worst:.3g}"
+    assert rolled == (rolling > 0)
 
 
-def _sample_forces(seed, nsteps):
+def _sample_forces(seed, nsteps, rolling=0.0):
     """Yield the state after priming and after each of nsteps steps of a frictional cloud."""
-    sim = _frictional_cloud(seed=seed)
+    sim = _frictional_cloud(seed=seed, rolling=rolling)
     sim.prime()
     for _ in range(nsteps):
         yield sim.state
@@ -78,7 +91,8 @@ def test_newton_third_law_every_step():
     assert worst <= 1e-13, f"sum of contact forces / sum |f| = {worst:.3g}"
 
 
-def test_contact_torques_balance_every_step():
+@pytest.mark.parametrize("rolling", [0.0, 0.3])
+def test_contact_torques_balance_every_step(rolling):
     """... and so do the moments about a fixed point c: sum (x - c) x f + tau = 0.
 
     This is what conserves angular momentum: the tangential force of a pair must act on
@@ -86,7 +100,7 @@ def test_contact_torques_balance_every_step():
     """
     about = np.array(CENTRE)
     worst = 0.0
-    for s in _sample_forces(7, 300):
+    for s in _sample_forces(7, 300, rolling):
         orb = np.cross(s.pos - about, s.frc)
         scale = float(np.linalg.norm(orb, axis=1).sum() + np.linalg.norm(s.trq, axis=1).sum())
         if scale > 0.0:
