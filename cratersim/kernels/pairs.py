@@ -213,8 +213,10 @@ def _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, 
 def _batch(m, G, O, dt, fric):
     """Evaluate lanes 0..m-1 of a gathered batch G into O (fields: NGF, NOF).  One contact
     point in the middle of the overlap: lever arms ci + cj = distance, so that contact moments
-    balance and angular momentum is conserved (the rolling torques are equal and opposite)."""
-    roll = (fric & FRICTION_ROLLING) != 0
+    balance and angular momentum is conserved (the rolling torques are equal and opposite:
+    _batch_rolling, a loop of its own after this one, so that this one stays as it is without
+    them: the rolling code inside this loop, behind a branch, cost 13 % of a step with rolling
+    off, docs/performance.md)."""
     for q in range(m):
         dx = G[G_DX * BST + q]
         dy = G[G_DY * BST + q]
@@ -278,28 +280,55 @@ def _batch(m, G, O, dt, fric):
         O[O_HX * BST + q] = hx
         O[O_HY * BST + q] = hy
         O[O_HZ * BST + q] = hz
-        if roll:
-            # the rolling spring: the spins of i less those of j, at the half and the full step
-            wix = G[G_WIX * BST + q]
-            wiy = G[G_WIY * BST + q]
-            wiz = G[G_WIZ * BST + q]
-            wjx = G[G_WJX * BST + q]
-            wjy = G[G_WJY * BST + q]
-            wjz = G[G_WJZ * BST + q]
-            mx, my, mz, wr, rx, ry, rz = _rolling(
-                nx, ny, nz, dn, reff, meff, vx * nx + vy * ny + vz * nz, G[G_EST * BST + q], G[G_ALPHA_N * BST + q],
-                G[G_MUR * BST + q], dt, wix - wjx, wiy - wjy, wiz - wjz,
-                (wix + G[G_DWIX * BST + q]) - (wjx + G[G_DWJX * BST + q]),
-                (wiy + G[G_DWIY * BST + q]) - (wjy + G[G_DWJY * BST + q]),
-                (wiz + G[G_DWIZ * BST + q]) - (wjz + G[G_DWJZ * BST + q]),
-                G[G_RX * BST + q], G[G_RY * BST + q], G[G_RZ * BST + q], fric)
-            O[O_WORK_T * BST + q] = dst + wr
-            O[O_MX * BST + q] = mx
-            O[O_MY * BST + q] = my
-            O[O_MZ * BST + q] = mz
-            O[O_RX * BST + q] = rx
-            O[O_RY * BST + q] = ry
-            O[O_RZ * BST + q] = rz
+    if (fric & FRICTION_ROLLING) != 0:
+        _batch_rolling(m, G, O, dt, fric)
+
+
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
+def _batch_rolling(m, G, O, dt, fric):
+    """The rolling springs of lanes 0..m-1 (contact._rolling), after _batch has evaluated them:
+    the torque M on j (O_M*), the new rotation (O_R*), its work added to O_WORK_T.  The contact
+    geometry is taken again from G; the normal speed is the translational one (the spins add
+    only tangential velocity at the contact point)."""
+    for q in range(m):
+        dx = G[G_DX * BST + q]
+        dy = G[G_DY * BST + q]
+        dz = G[G_DZ * BST + q]
+        ri = G[G_RI * BST + q]
+        rj = G[G_RJ * BST + q]
+        mi = G[G_MI * BST + q]
+        mj = G[G_MJ * BST + q]
+        rs = ri + rj
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        inv = 1.0 / dist
+        nx = dx * inv
+        ny = dy * inv
+        nz = dz * inv
+        dn = rs - dist
+        reff = ri * rj / rs
+        meff = mi * mj / (mi + mj)
+        vdot = G[G_VX * BST + q] * nx + G[G_VY * BST + q] * ny + G[G_VZ * BST + q] * nz
+        # the rolling spring: the spins of i less those of j, at the half and the full step
+        wix = G[G_WIX * BST + q]
+        wiy = G[G_WIY * BST + q]
+        wiz = G[G_WIZ * BST + q]
+        wjx = G[G_WJX * BST + q]
+        wjy = G[G_WJY * BST + q]
+        wjz = G[G_WJZ * BST + q]
+        mx, my, mz, wr, rx, ry, rz = _rolling(
+            nx, ny, nz, dn, reff, meff, vdot, G[G_EST * BST + q], G[G_ALPHA_N * BST + q],
+            G[G_MUR * BST + q], dt, wix - wjx, wiy - wjy, wiz - wjz,
+            (wix + G[G_DWIX * BST + q]) - (wjx + G[G_DWJX * BST + q]),
+            (wiy + G[G_DWIY * BST + q]) - (wjy + G[G_DWJY * BST + q]),
+            (wiz + G[G_DWIZ * BST + q]) - (wjz + G[G_DWJZ * BST + q]),
+            G[G_RX * BST + q], G[G_RY * BST + q], G[G_RZ * BST + q], fric)
+        O[O_WORK_T * BST + q] += wr
+        O[O_MX * BST + q] = mx
+        O[O_MY * BST + q] = my
+        O[O_MZ * BST + q] = mz
+        O[O_RX * BST + q] = rx
+        O[O_RY * BST + q] = ry
+        O[O_RZ * BST + q] = rz
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
