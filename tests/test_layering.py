@@ -160,3 +160,24 @@ def test_deck_imports_nothing_of_the_stages():
 
 def test_no_import_circle():
     assert _cycles() == []
+
+
+def test_every_import_of_cratersim_names_a_module():
+    """A relative import that names no module (say `.parallel.comm` from inside kernels/) would
+    fail only when that line runs: here it fails at once."""
+    bad = []
+    for mod, (path, is_pkg) in MODULES.items():
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("cratersim")):
+                if node.level:
+                    base = mod.split(".") if is_pkg else mod.split(".")[:-1]
+                    base = base[: len(base) - (node.level - 1)]
+                    tgt = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    tgt = node.module
+                if tgt not in MODULES and not (PKG.parent / tgt.replace(".", "/")).is_dir():  # (a namespace package)
+                    bad.append(f"{mod}:{node.lineno} imports {tgt}")
+            elif isinstance(node, ast.Import):
+                bad += [f"{mod}:{node.lineno} imports {a.name}" for a in node.names
+                        if a.name.startswith("cratersim") and a.name not in MODULES]
+    assert bad == []

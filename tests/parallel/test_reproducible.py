@@ -35,7 +35,7 @@ def assert_same_bits(a, b):
     assert bad == [], bad
 
 
-@pytest.mark.parametrize("name,steps", [("body", 1200), ("pile", 1500)])
+@pytest.mark.parametrize("name,steps", [("body", 1200), ("pile", 1500), ("body_roll", 1200)])
 def test_one_two_and_four_ranks_give_the_same_bits(name, steps, tmp_path):
     one = exact_scene(name, steps, 1, tmp_path, threads=1)
     two = exact_scene(name, steps, 2, tmp_path, threads=1)
