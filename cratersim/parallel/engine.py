@@ -345,7 +345,9 @@ class Engine:
             cols = [-s.bf[ks], s.bdis[ks]]
             if self.tangent:
                 cb = s.brad[b] - 0.5 * s.bovl[ks] * s.rad[s.bcand[ks]]  # the lever arm, as advance takes it
-                cols.append(cb[:, None] * s.bt[ks])
+                cols.append(cb[:, None] * s.bt[ks, :3])
+                if s.bt.shape[1] > 3:  # rolling resistance: the rolling torques on the body (body_forces)
+                    cols.append(s.bt[ks, 3:6])
             mine.append(np.concatenate(cols, axis=1))
         allp = self.c.allgather(mine)
         dt = float(self.fp[K.FP_DT])
@@ -358,7 +360,7 @@ class Engine:
             h = 0.5 * dt * s.binvm[b]
             s.bvel[b] = (v0[b] + s.bdv[b]) + h * s.bfrc[b]
             if self.tangent:
-                s.btrq[b] = [math.fsum(terms[:, 5 + d]) for d in range(3)]
+                s.btrq[b] = [math.fsum(terms[:, 5 + d::3].ravel()) for d in range(3)]  # (lever arm terms, rolling terms)
                 s.bomg[b] = (w0[b] + s.bdw[b]) + (0.5 * dt * s.binvI[b]) * s.btrq[b]
 
     def advance(self, nsteps: int) -> int:
