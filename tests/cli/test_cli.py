@@ -204,7 +204,10 @@ def test_sigterm_writes_a_checkpoint_and_restart_finishes(tmp_path, tiny_bed_dec
     import signal
     out = tmp_path / "bed.h5"
     p = subprocess.Popen(EXE + ["deposit", str(tiny_bed_deck), "-o", str(out), "-q",
-                                "--set", "time.end=5", "--set", "deposit.settle_speed=1e-9"],
+                                "--set", "time.end=5", "--set", "deposit.settle_speed=1e-9",
+                                # (a fall runs to time.end unsettled; the stacked bed's relaxation
+                                # ends on its own schedule, at times before the signal: a race)
+                                "--set", "deposit.method=fall"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     ck = Path(str(out) + ".ckpt")
     t0 = time.time()
