@@ -30,12 +30,12 @@ MEASURE_MAX_S = 3.0
 MEASURE_WARM_STEPS = 20
 
 
-def bytes_per_grain(tangent: bool, nb: int = 0, roll: bool = False) -> float:
+def bytes_per_grain(tangent: bool, nb: int = 0, roll: bool = False, coh: bool = False) -> float:
     """State bytes per grain, less the fixed batch buffers (State.fixed_bytes); roll: rolling
-    resistance (its histories are twice as wide)."""
+    resistance (its histories are twice as wide); coh: JKR adhesion (one more history column)."""
     from .state import State
     n = 2000
-    st = State(n, nb, tangent, 1, roll=roll)
+    st = State(n, nb, tangent, 1, roll=roll, coh=coh)
     return (st.bytes() - st.fixed_bytes()) / n
 
 
@@ -284,7 +284,8 @@ def plan_json(deck, measure: bool | None = None, warn=None) -> tuple[dict, dict,
     from .state import batch_bytes
     roll = deck.contact.rolling_friction > 0 or deck.wall_rolling > 0 or any(
         (p.rolling_friction or 0) > 0 for p in deck.contact.pairs)
-    bpg, fixed = bytes_per_grain(pr["tangent"] or roll, roll=roll), batch_bytes(pr["grains"])
+    coh = deck.cohesive
+    bpg, fixed = bytes_per_grain(pr["tangent"] or roll or coh, roll=roll, coh=coh), batch_bytes(pr["grains"])
     pr.update(bytes_per_grain=bpg, fixed_bytes=fixed)
     out = dict(stage=pr["stage"], grains=pr["grains"], dt=pr["dt"], adaptive=_adaptive(deck), steps=pr["steps"],
                particle_steps=ps, predicted_s=ps / rt["rate"], rate=rt["rate"], rate_source=rt["source"],

@@ -160,6 +160,7 @@ class PairContact(_M):
     restitution: Optional[float] = Field(None, ge=0, le=1)
     friction: Optional[float] = Field(None, ge=0)
     rolling_friction: Optional[float] = Field(None, ge=0)
+    surface_energy: Optional[float] = Field(None, ge=0)
 
 
 class Contact(_M):
@@ -172,6 +173,9 @@ class Contact(_M):
     rolling_friction: float = Field(
         0.0, ge=0, description="rolling friction coefficient mu_r (-): an elastic-plastic rolling spring "
                                "whose torque is capped at mu_r R* F_n (LIGGGHTS' epsd2); 0: off")
+    surface_energy: float = Field(
+        0.0, ge=0, description="JKR work of adhesion gamma (J/m^2): JKR contacts with the pull-off force "
+                               "1.5 pi gamma R*, breaking at their separation under displacement control; 0: off")
     pairs: list[PairContact] = Field(default_factory=list, description="per material pair overrides")
 
 
@@ -180,6 +184,8 @@ class Walls(_M):
     friction: float = Field(0.5, ge=0, description="wall friction coefficient (-)")
     rolling_friction: Optional[float] = Field(
         None, ge=0, description="rolling friction coefficient of grain-wall contacts (-); none: contact.rolling_friction")
+    surface_energy: Optional[float] = Field(
+        None, ge=0, description="JKR work of adhesion of grain-wall contacts (J/m^2); none: contact.surface_energy")
     material: Optional[str] = Field(None, description="wall material; none: rigid walls")
     enabled: bool = Field(True, description="box walls present (false: open, no walls, no floor)")
 
@@ -332,6 +338,26 @@ class Deck(_M):
             if set(p.materials) == {m1, m2} and p.rolling_friction is not None:
                 mur = p.rolling_friction
         return mur
+
+    def pair_surface_energy(self, m1: str, m2: str) -> float:
+        """The JKR work of adhesion gamma of a material pair (contact.pairs overrides)."""
+        g = self.contact.surface_energy
+        for p in self.contact.pairs:
+            if set(p.materials) == {m1, m2} and p.surface_energy is not None:
+                g = p.surface_energy
+        return g
+
+    @property
+    def wall_surface_energy(self) -> float:
+        """The grain-wall JKR work of adhesion (walls.surface_energy, else contact's)."""
+        w = self.walls.surface_energy
+        return self.contact.surface_energy if w is None else w
+
+    @property
+    def cohesive(self) -> bool:
+        """Whether any contact has JKR adhesion."""
+        return (self.contact.surface_energy > 0 or (self.walls.surface_energy or 0) > 0
+                or any((p.surface_energy or 0) > 0 for p in self.contact.pairs))
 
     @property
     def wall_rolling(self) -> float:

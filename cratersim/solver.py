@@ -23,19 +23,26 @@ def dot(a, b) -> float:
     return float(np.einsum("i,i->", a, b))
 
 
-def friction_code(tangent: bool, cap: str, roll: bool = False) -> int:
-    """The kernels' friction code (kernels.FRICTION_*) for friction on or off, contact.friction_cap
-    and rolling resistance (the FRICTION_ROLLING bit: the state's histories are 6 wide)."""
+def friction_code(tangent: bool, cap: str, roll: bool = False, coh: bool = False) -> int:
+    """The kernels' friction code (kernels.FRICTION_*) for friction on or off, contact.friction_cap,
+    rolling resistance (the FRICTION_ROLLING bit: 3 more history columns) and JKR adhesion (the
+    FRICTION_COHESION bit: one more, the flag)."""
     if not tangent:
         return K.FRICTION_OFF
     code = K.FRICTION_CAP_TOTAL if cap == "normal" else K.FRICTION_CAP_ELASTIC
-    return code | (K.FRICTION_ROLLING if roll else 0)
+    return code | (K.FRICTION_ROLLING if roll else 0) | (K.FRICTION_COHESION if coh else 0)
 
 
 def rolling(deck, tables: Tables) -> bool:
     """Whether any contact has rolling resistance (a mu_r > 0 in the tables)."""
     return bool(np.any(tables.alph[:, :, K.ALPHA_ROLLING] > 0)
                 or (deck.walls.enabled and np.any(tables.alphw[:, K.ALPHA_ROLLING] > 0)))
+
+
+def cohesion(deck, tables: Tables) -> bool:
+    """Whether any contact has JKR adhesion (a surface energy gamma > 0 in the tables)."""
+    return bool(np.any(tables.alph[:, :, K.ALPHA_GAMMA] > 0)
+                or (deck.walls.enabled and np.any(tables.alphw[:, K.ALPHA_GAMMA] > 0)))
 
 
 class Simulation:
@@ -46,8 +53,11 @@ class Simulation:
         self.deck = deck
         self.tables = tables
         roll = rolling(deck, tables)
+        coh = cohesion(deck, tables)
         if tangent is None:
             tangent = bool(np.any(tables.mu > 0) or (deck.walls.enabled and np.any(tables.muw > 0)) or roll)
+        # JKR adhesion needs the histories (its flag): the tangential springs come with it
+        tangent = tangent or coh
         roll = roll and tangent
         self.tangent = tangent
         L = deck.box.size
@@ -55,7 +65,7 @@ class Simulation:
         ny = max(1, int(L[1] // cell_size))
         nz = max(1, int(grid_top // cell_size))
         self.grid = (nx, ny, nz)
-        self.state = State(n, nb, tangent, nx * ny * nz, roll=roll)
+        self.state = State(n, nb, tangent, nx * ny * nz, roll=roll, coh=coh)
         self.fp = np.zeros(K.NFP)
         self.ip = np.zeros(K.NIP, np.int64)
         self.ip[K.IP_SLOW_AXIS] = 1  # the cells' slowest axis (kernels.cell_axes; the list build chooses it)
@@ -66,7 +76,7 @@ class Simulation:
         self.fp[K.FP_LX:K.FP_LZ + 1] = L
         self.fp[K.FP_MAX_OVERLAP] = deck.guard.max_overlap
         self.ip[K.IP_NX:K.IP_NZ + 1] = self.grid
-        self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap, roll)
+        self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap, roll, coh)
         self.ip[K.IP_GRAVITY] = int(deck.gravity.g > 0)
         mask = 0
         if deck.walls.enabled:
@@ -95,7 +105,7 @@ class Simulation:
         sim.tangent = data.tangent
         sim.fp = data.fp
         sim.ip = data.ip
-        sim.ip[K.IP_FRICTION] = friction_code(sim.tangent, tables.cap, data.state.roll)  # the deck's cap
+        sim.ip[K.IP_FRICTION] = friction_code(sim.tangent, tables.cap, data.state.roll, data.state.coh)  # the deck's cap
         sim.grid = tuple(int(x) for x in data.ip[K.IP_NX:K.IP_NZ + 1])
         sim.info = np.zeros(2)
         sim.state = data.state
@@ -162,8 +172,9 @@ class Simulation:
         self.primed = True
         if self.et_ref is None:
             # the tangential springs' energy when the work accumulators started (at zero)
-            _, et, etw, _, _, _ = self._elastic()
-            self.et_ref = (et, etw)
+            _, et, etw, _, _, _, ea, eaw = self._elastic()
+            # with JKR adhesion also the adhesive energy stored at that time (pairs and bodies, walls)
+            self.et_ref = (et, etw, ea, eaw) if self.state.coh else (et, etw)
 
     def _advance(self, nsteps: int, resume: int = 0) -> int:
         done_total = 0
@@ -239,13 +250,20 @@ class Simulation:
             bI = 1.0 / np.where(s.binvI > 0, s.binvI, np.inf)
             ker += 0.5 * dot(bI, np.einsum("ij,ij->i", s.bomg, s.bomg))
             pe += g * dot(s.bmass, s.bpos[:, 2])
-        en, et, etw, cnt, cw, cb = self._elastic()
-        et0, etw0 = self.et_ref
+        en, et, etw, cnt, cw, cb, ea, eaw = self._elastic()
+        et0, etw0 = self.et_ref[0], self.et_ref[1]
         dn = float(np.sum(s.acc[:, 0])) + (float(np.sum(s.bacc[:, 0])) if s.nb else 0.0)
         # tangential: work done on the springs and sliders minus what they store now
         wt = float(np.sum(s.acc[:, 1])) + (float(np.sum(s.bacc[:, 1])) if s.nb else 0.0)
         dtg = wt - (et - et0)
         dw = float(np.sum(s.acc[:, 2])) - (etw - etw0)
+        if s.coh:
+            # JKR adhesion: the normal (wall) accumulators hold the work of the force's adhesive
+            # part too (kernels.contact._jkr): less the adhesive energy it stores now, the rest
+            # is dissipated (the hysteresis: a contact's adhesive energy at its snap-off)
+            ea0, eaw0 = self.et_ref[2:4] if len(self.et_ref) >= 4 else (0.0, 0.0)
+            dn -= ea - ea0
+            dw -= eaw - eaw0
         et = et + etw
         total = ke + ker + pe + en + et + dn + dtg + dw - self.work_modulus
         return dict(t=self.time, kinetic=ke, rotational=ker, potential=pe, elastic_normal=en,

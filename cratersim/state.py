@@ -10,6 +10,30 @@ BODY_ARRAYS = ("bpos", "bvel", "bomg", "bfrc", "btrq", "brad", "bmass", "binvm",
                "bxref", "bacc", "bid", "bdv", "bdw")
 
 
+def hist_width(roll: bool, coh: bool) -> int:
+    """A contact history's columns: the tangential spring (3), the rolling spring's rotation (3,
+    roll), the JKR flag (1, coh: the last)."""
+    return 3 + (3 if roll else 0) + (1 if coh else 0)
+
+
+def hist_kind(width: int) -> tuple[bool, bool]:
+    """(roll, coh) of a history width hist_width gives (3, 4, 6 or 7)."""
+    return width >= 6, width in (4, 7)
+
+
+def copy_history(dst: np.ndarray, src: np.ndarray):
+    """Rows of a history of one width into one of another (the columns both have: the tangential
+    spring, the rolling spring, the JKR flag; the others zero)."""
+    dr, dc = hist_kind(dst.shape[-1])
+    sr, sc = hist_kind(src.shape[-1])
+    dst[...] = 0.0
+    dst[..., :3] = src[..., :3]
+    if dr and sr:
+        dst[..., 3:6] = src[..., 3:6]
+    if dc and sc:
+        dst[..., -1] = src[..., -1]
+
+
 def batch_buffers(n: int) -> dict:
     """Shapes and types of the pair pass's batch buffers for n grains (one set per row block,
     kernels.nblocks for this process's thread pool): gathered fields, results, entries, the
@@ -30,12 +54,14 @@ class State:
     """All arrays the kernels touch.  Capacities grow on demand (lists), never inside a kernel."""
 
     def __init__(self, n: int, nb: int, tangent: bool, ncell: int, pair_cap: int | None = None,
-                 cand_cap: int = 256, wall_cap: int | None = None, roll: bool = False):
+                 cand_cap: int = 256, wall_cap: int | None = None, roll: bool = False, coh: bool = False):
         self.n, self.nb, self.tangent = n, nb, tangent
         # rolling resistance (with friction only): every contact history has 3 more columns, the
-        # rolling spring's rotation (kernels.FRICTION_ROLLING); hw: the history's width
+        # rolling spring's rotation (kernels.FRICTION_ROLLING); JKR adhesion (coh) one more, last:
+        # the contact's flag (kernels.FRICTION_COHESION); hw: the history's width
         self.roll = bool(roll and tangent)
-        self.hw = 6 if self.roll else 3
+        self.coh = bool(coh and tangent)
+        self.hw = hist_width(self.roll, self.coh)
         f = np.float64
         self.pos = np.zeros((n, 3), f)
         self.vel = np.zeros((n, 3), f)
@@ -149,7 +175,7 @@ class State:
         """Slots for the grains with a nonzero wall history in a (n x 6 x 3, or x hw).  Only the
         next list build (which makes a slot for every grain within reach of a wall and carries
         these histories over) makes the state complete: call it before any force pass.  A
-        narrower history than the state's (a bed without rolling resistance) fills its columns."""
+        history of another width (a bed without rolling resistance) fills the columns both have."""
         a = np.asarray(a)
         a = a.reshape(self.n, 6, a.size // (6 * self.n) if self.n else self.hw)
         g = np.flatnonzero(np.any(a != 0.0, axis=(1, 2))) if self.tangent else np.zeros(0, np.int64)
@@ -159,9 +185,7 @@ class State:
         self.wslot[g] = np.arange(g.shape[0], dtype=np.int32)
         self.wgrain[: g.shape[0]] = g
         if self.tangent:
-            w = min(a.shape[2], self.hw)
-            self.whist[: g.shape[0]] = 0.0
-            self.whist[: g.shape[0], :, :w] = a[g][:, :, :w]
+            copy_history(self.whist[: g.shape[0]], a[g])
         self.wnum[0] = g.shape[0]
 
     def column(self, k: str) -> np.ndarray:
@@ -177,7 +201,7 @@ class State:
     def _alloc_cross(self, cap: int):
         # the threaded pair pass's cross pairs (kernels.pair_forces): their slots, pair and row
         self.cross_cap = cap
-        self.xc = np.zeros((cap, 20 if self.roll else 14))  # kernels.NOF, NOF_BASE
+        self.xc = np.zeros((cap, 21 if self.coh else (20 if self.roll else 14)))  # kernels.NOF, NOF_ROLL, NOF_BASE
         self.xk = np.zeros(cap, np.int32)
         self.xr = np.zeros(cap, np.int32)
 

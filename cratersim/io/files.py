@@ -236,7 +236,7 @@ def read_state(g) -> StateData:
 
 def _read_state(g) -> StateData:
     from ..kernels import NFP, NIP
-    from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State
+    from ..state import BODY_ARRAYS, GRAIN_ARRAYS, State, hist_kind
     E_override = json.loads(g.attrs.get("E_override", "{}"))
     n, nb = int(g.attrs["n"]), int(g.attrs["nb"])
     tangent = bool(g.attrs["tangent"])
@@ -257,9 +257,10 @@ def _read_state(g) -> StateData:
         fp = np.concatenate([fp, np.zeros(max(0, NFP - fp.shape[0]))])
     npair = int(g["nj"].shape[0])
     ncand = int(g["bcand"].shape[0])
-    roll = tangent and g["hist"].shape[1] == 6  # rolling resistance: 3 more history columns
+    # rolling resistance: 3 more history columns; JKR adhesion: 1 more (state.hist_width)
+    roll, coh = hist_kind(g["hist"].shape[1]) if tangent else (False, False)
     st = State(n, nb, tangent, int(g.attrs["ncell"]), pair_cap=max(16, int(npair * 1.3) + 64),
-               cand_cap=max(256, int(ncand * 1.5) + 64), roll=roll)
+               cand_cap=max(256, int(ncand * 1.5) + 64), roll=roll, coh=coh)
     for k in GRAIN_ARRAYS + STATE_EXTRA + BODY_ARRAYS:
         getattr(st, k)[...] = g[k][...]
     st.nstart[...] = g["nstart"][...]

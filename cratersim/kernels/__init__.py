@@ -26,7 +26,9 @@ Conventions
   integrated over the contact (docs/model.md sec. 2); carried across rebuilds and re-sorting by
   matching the pair through the sort permutation (the pair key is the two particle ids).
   With rolling resistance (the FRICTION_ROLLING bit of the friction code) every history (pairs,
-  walls, bodies) has 3 more columns, the rolling spring's rotation (contact._rolling).
+  walls, bodies) has 3 more columns, the rolling spring's rotation (contact._rolling); with JKR
+  adhesion (FRICTION_COHESION) one more, last: the contact's flag (contact._jkr), nonzero while
+  it holds, also at a negative overlap down to its break.
 * Walls: up to 6 axis planes (x-,x+,y-,y+,z-,z+), history per particle and wall.
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
 
@@ -41,15 +43,16 @@ from .jit import (JIT, JITF, _without_nrt, _cycles, OK, LIST_FULL, CAND_FULL, BA
     FP_LZ, FP_MAX_OVERLAP, FP_ONE_MATERIAL, FP_SKIN_DECK, FP_DT_MAX, FP_P_GRAIN, FP_P_WALL, FP_P_BODY,
     FP_DT_NEXT, IP_NX, IP_NY, IP_NZ, IP_FRICTION, IP_GRAVITY, IP_WALLS, IP_FLAGS, IP_REBUILDS, IP_REBUILD,
     IP_NEED, IP_SLOW_AXIS, IP_SINCE_BUILD, IP_SINCE_DT, ALPHA_NORMAL, ALPHA_PAPER, ALPHA_TANGENT,
-    ALPHA_ROLLING, FRICTION_OFF, FRICTION_CAP_ELASTIC, FRICTION_CAP_TOTAL, FRICTION_CAP, FRICTION_ROLLING,
-    PACKAGE_STAMP)  # noqa: F401
-from .contact import (_hertz, _rolling, _contact_py, _contact_inline, _contact)  # noqa: F401
+    ALPHA_ROLLING, ALPHA_GAMMA, NALPHA, FRICTION_OFF, FRICTION_CAP_ELASTIC, FRICTION_CAP_TOTAL, FRICTION_CAP,
+    FRICTION_ROLLING, FRICTION_COHESION, JKR_REACH, PACKAGE_STAMP)  # noqa: F401
+from .contact import (_hertz, _rolling, _contact_py, _contact_inline, _contact, _jkr_radius, _jkr, _jkr_energy,
+    _jkr_contact_py, _jkr_contact_inline, _jkr_contact)  # noqa: F401
 from .blocks import (nblocks, BALANCE_STEPS, BALANCE_TOL, _block_rows, _cross_slots, _balance)  # noqa: F401
 from .cells import (CUT_SWITCH, cell_axes, _slab, _cell_of, slowest_axis, bin_particles, search_chunks,
     scan_pairs, _copy_rows, _permute_vec, _permute_sca, _permute_int, _transfer_history, _near_wall,
     rebuild, SKIN_LONG, SKIN_SHORT, SKIN_STEP, SKIN_MIN)  # noqa: F401
-from .pairs import (BATCH, BST, NGF, NOF, NOF_BASE, _gather, _put_lane, _peek_history, _take_history, _one_material,
-    _lanes, _batch, _xflush, _cross_eval, _flush, _pair_block, pair_forces)  # noqa: F401
+from .pairs import (BATCH, BST, NGF, NOF, NOF_BASE, NOF_ROLL, _gather, _put_lane, _peek_history, _take_history,
+    _one_material, _lanes, _batch, _batch_jkr, _xflush, _cross_eval, _flush, _pair_block, pair_forces)  # noqa: F401
 from .walls import (_wall_slots)  # noqa: F401
 from .bodies import (body_forces, _kick_bodies)  # noqa: F401
 from .integrator import (KICK_DRIFT, KICK_KICK_DRIFT, KICK, integrate, _max_of, DT_EVERY, DT_GROW, DT_HYST,

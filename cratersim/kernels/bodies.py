@@ -5,8 +5,9 @@ import math
 
 from numba import njit
 
-from .contact import _contact, _rolling
-from .jit import ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_ROLLING, JIT, JITF, _without_nrt
+from .contact import _contact, _jkr_contact, _rolling, _rolling_spring
+from .jit import (ALPHA_GAMMA, ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_COHESION, FRICTION_ROLLING, JIT, JITF,
+    JKR_REACH, _without_nrt)
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
@@ -14,9 +15,13 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
                 bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, fric, bovl):
     """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance).
     With rolling resistance (jit.FRICTION_ROLLING) bt[k, 3:6] is the rolling torque M on the body
-    (-M on the grain; contact._rolling) and bhist[k, 3:6] its spring."""
+    (-M on the grain; contact._rolling) and bhist[k, 3:6] its spring.  With JKR adhesion
+    (jit.FRICTION_COHESION, contact._jkr) bhist[k, -1] is the contact's flag, and a contact that
+    holds is evaluated out to a gap of JKR_REACH (r_i + r_b)."""
     nb = bpos.shape[0]
     roll = (fric & FRICTION_ROLLING) != 0
+    coh = (fric & FRICTION_COHESION) != 0
+    fcol = bhist.shape[1] - 1
     for b in range(nb):
         for k in range(bstart[b], bstart[b + 1]):
             i = bcand[k]
@@ -28,7 +33,10 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
             rs = ri + rb
             d2 = dx * dx + dy * dy + dz * dz
             bovl[k] = 0.0
-            if d2 >= rs * rs:
+            lim = rs
+            if coh:
+                lim = rs * (1.0 + JKR_REACH) if bhist[k, fcol] != 0.0 else rs
+            if d2 >= lim * lim:
                 bf[k, 0] = 0.0
                 bf[k, 1] = 0.0
                 bf[k, 2] = 0.0
@@ -45,6 +53,8 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
                         for c in range(3, 6):
                             bhist[k, c] = 0.0
                             bt[k, c] = 0.0
+                    if coh:
+                        bhist[k, fcol] = 0.0
                 continue
             dist = math.sqrt(d2)
             nx = dx / dist
@@ -79,6 +89,36 @@ def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bd
                 uz += wx * ny - wy * nx
             mi_ = mat[i]
             mb_ = bmat[b]
+            if coh:
+                fx, fy, fz, gx, gy, gz, dsn, dst, live, kn, fcap, sl = _jkr_contact(
+                    nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mi_, mb_], ktr[mi_, mb_],
+                    alph[mi_, mb_, ALPHA_NORMAL], alph[mi_, mb_, ALPHA_TANGENT], mu[mi_, mb_], alph[mi_, mb_, ALPHA_GAMMA],
+                    dt, bhist, k, fcol, fric)
+                bovl[k] = dn / ri if live else 0.0
+                bf[k, 0] = fx
+                bf[k, 1] = fy
+                bf[k, 2] = fz
+                bdis[k, 0] = dsn
+                bdis[k, 1] = dst
+                bt[k, 0] = ny * gz - nz * gy
+                bt[k, 1] = nz * gx - nx * gz
+                bt[k, 2] = nx * gy - ny * gx
+                if roll:
+                    mx, my, mz, wr, rx, ry, rz = _rolling_spring(
+                        nx, ny, nz, kn, fcap, sl, vx * nx + vy * ny + vz * nz, reff, alph[mi_, mb_, ALPHA_ROLLING], dt,
+                        omg[i, 0] - bomg[b, 0], omg[i, 1] - bomg[b, 1], omg[i, 2] - bomg[b, 2],
+                        (omg[i, 0] + dw[i, 0]) - (bomg[b, 0] + bdw[b, 0]),
+                        (omg[i, 1] + dw[i, 1]) - (bomg[b, 1] + bdw[b, 1]), (omg[i, 2] + dw[i, 2]) - (bomg[b, 2] + bdw[b, 2]),
+                        bhist[k, 3], bhist[k, 4], bhist[k, 5])
+                    z = 0.0
+                    bt[k, 3] = mx if live else z
+                    bt[k, 4] = my if live else z
+                    bt[k, 5] = mz if live else z
+                    bhist[k, 3] = rx if live else z
+                    bhist[k, 4] = ry if live else z
+                    bhist[k, 5] = rz if live else z
+                    bdis[k, 1] = dst + (wr if live else z)
+                continue
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact(
                 nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, est[mi_, mb_], ktr[mi_, mb_],
                 alph[mi_, mb_, ALPHA_NORMAL], alph[mi_, mb_, ALPHA_TANGENT], mu[mi_, mb_], dt, bhist, k, fric)

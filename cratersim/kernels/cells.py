@@ -7,7 +7,7 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import _cross_slots
-from .jit import (FRICTION_ROLLING, CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN,
+from .jit import (FRICTION_COHESION, FRICTION_ROLLING, CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN,
     FP_SKIN, IP_FLAGS, IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
 
 
@@ -240,8 +240,10 @@ def _permute_int(a, order, itmp):
 @njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
     """New pair (a, b) takes the history of the same particles' pair in the old list (all its
-    columns: the rolling spring's too, which changes sign with the pair's order as h does)."""
+    columns: the rolling spring's too, which changes sign with the pair's order as h does, and the
+    JKR flag, which is tested for nonzero only)."""
     roll = hist.shape[1] > 3
+    nh = hist.shape[1]
     for a in prange(n):
         oa = order[a]
         for k in range(nstart[a], nstart[a + 1]):
@@ -258,7 +260,7 @@ def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
             hist[k, 1] = 0.0
             hist[k, 2] = 0.0
             if roll:
-                for c in range(3, 6):
+                for c in range(3, nh):
                     hist[k, c] = 0.0
             for q in range(old_start[lo], old_start[lo + 1]):
                 if old_j[q] == hi:
@@ -266,7 +268,7 @@ def _transfer_history(nstart, nj, hist, old_start, old_j, old_hist, order, n):
                     hist[k, 1] = sgn * old_hist[q, 1]
                     hist[k, 2] = sgn * old_hist[q, 2]
                     if roll:
-                        for c in range(3, 6):
+                        for c in range(3, nh):
                             hist[k, c] = sgn * old_hist[q, c]
                     break
 
@@ -302,7 +304,9 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     """
     n = pos.shape[0]
     fric = ip[IP_FRICTION] != 0
-    roll = (ip[IP_FRICTION] & FRICTION_ROLLING) != 0  # the histories have 6 columns (3 more: the rolling spring)
+    # the histories are wider than 3 columns: 3 more for the rolling spring, 1 more for the JKR flag
+    roll = (ip[IP_FRICTION] & (FRICTION_ROLLING | FRICTION_COHESION)) != 0
+    nh = hist.shape[1]
     if (ip[IP_FLAGS] & 1) == 0:
         # (under the MPI engine the axis stays the driver's: a rank's grains would choose
         # their own, and the order of the sums with it)
@@ -363,8 +367,10 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
             m += 1 if abs(hist[k, 0]) + abs(hist[k, 1]) + abs(hist[k, 2]) > 0.0 else 0
     elif roll:
         for k in range(nstart[n]):
-            m += 1 if (abs(hist[k, 0]) + abs(hist[k, 1]) + abs(hist[k, 2]) + abs(hist[k, 3]) + abs(hist[k, 4])
-                       + abs(hist[k, 5])) > 0.0 else 0
+            live = 0.0
+            for c in range(nh):
+                live += abs(hist[k, c])
+            m += 1 if live > 0.0 else 0
     old_start = np.empty(n + 1, np.int64)
     old_j = np.empty(m + 1, np.int32)
     old_hist = np.empty((m + 1, hist.shape[1]))
@@ -382,7 +388,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                 old_hist[w, 2] = h2
                 live = abs(h0) + abs(h1) + abs(h2)
                 if roll:
-                    for c in range(3, 6):
+                    for c in range(3, nh):
                         old_hist[w, c] = hist[k, c]
                         live += abs(hist[k, c])
                 w += 1 if live > 0.0 else 0
@@ -398,7 +404,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                 bold_hist[k, 1] = bhist[k, 1]
                 bold_hist[k, 2] = bhist[k, 2]
                 if roll:
-                    for c in range(3, 6):
+                    for c in range(3, nh):
                         bold_hist[k, c] = bhist[k, c]
     # permute the particle state into cell order
     _permute_vec_(pos, order, tmp)
@@ -472,14 +478,14 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                         bhist[k, 1] = bold_hist[q, 1]
                         bhist[k, 2] = bold_hist[q, 2]
                         if roll:
-                            for c in range(3, 6):
+                            for c in range(3, nh):
                                 bhist[k, c] = bold_hist[q, c]
                     else:
                         bhist[k, 0] = 0.0
                         bhist[k, 1] = 0.0
                         bhist[k, 2] = 0.0
                         if roll:
-                            for c in range(3, 6):
+                            for c in range(3, nh):
                                 bhist[k, c] = 0.0
                 for q in range(bold_start[b], bold_start[b + 1]):
                     mark[bold_cand[q]] = -1
@@ -495,7 +501,7 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
             q = mark[order[a]]
             if fric:
                 for ww in range(6):
-                    for d in range(whist.shape[2]):  # (6 with the rolling spring)
+                    for d in range(whist.shape[2]):  # (more with the rolling spring, the JKR flag)
                         whist[w, ww, d] = old_wh[q, ww, d] if q >= 0 else 0.0
             w += 1
     wnum[0] = w

@@ -6,7 +6,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .jit import ALPHA_ROLLING, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_FRICTION, IP_WALLS, JIT, _without_nrt
+from .contact import _jkr_break, _jkr_energy, _jkr_radius
+from .jit import (ALPHA_GAMMA, ALPHA_ROLLING, FP_LX, FP_LY, FP_LZ, FRICTION_COHESION, FRICTION_ROLLING, IP_FRICTION,
+    IP_WALLS, JIT, _without_nrt)
 
 
 @njit(parallel=True, **JIT)
@@ -26,25 +28,58 @@ def first_nonfinite(pos, vel):
     return int(idx[0]) if len(idx) else -1
 
 
+@njit(inline="always", **JIT)
+def _jkr_a(dn, reff, est, gam):
+    """The contact radius of a JKR contact that holds at overlap dn (Hertz's sqrt(R* dn) for gam = 0)."""
+    if gam <= 0.0:
+        return math.sqrt(reff * dn) if dn > 0.0 else 0.0
+    b = _jkr_break(reff, est, gam)
+    return _jkr_radius(dn if dn > -b else -b, reff, est, gam)
+
+
 @njit(**_without_nrt(), **JIT)
 def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw, ktrw, fp_, ip,
                    bpos, brad, bmat, bstart, bcand, bhist, alph, alphw):
     """Elastic energy: normal (Hertz, all contacts), tangential springs of grain pairs and bodies,
     tangential springs at walls; serial, deterministic.  With rolling resistance the rolling
-    springs' energy k_r theta^2 / 2 (contact._rolling) counts with the tangential springs'."""
+    springs' energy k_r theta^2 / 2 (contact._rolling) counts with the tangential springs'.  With
+    JKR adhesion a contact is one whose flag (the history's last column) is set, also at a
+    negative overlap; its normal energy is the JKR contact's (contact._jkr_energy), and the
+    stiffnesses take its contact radius.  Returns the normal, tangential and wall tangential
+    energies, the contacts, wall contacts and body contacts, and the adhesive parts of the
+    normal energy (the JKR energy less the Hertz energy at the same overlap) of the pair and
+    body contacts and of the wall contacts (0 without adhesion)."""
     n = pos.shape[0]
     en = 0.0
     et = 0.0
     etw = 0.0
+    ea = 0.0
+    eaw = 0.0
     fric = ip[IP_FRICTION] != 0
     roll = (ip[IP_FRICTION] & FRICTION_ROLLING) != 0
+    coh = (ip[IP_FRICTION] & FRICTION_COHESION) != 0
+    fcol = hist.shape[1] - 1
     cnt = 0
     for i in range(n):
         for k in range(nstart[i], nstart[i + 1]):
             j = nj[k]
             d = math.sqrt((pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2)
             dn = rad[i] + rad[j] - d
-            if dn > 0.0:
+            if coh:
+                if hist[k, fcol] != 0.0:
+                    cnt += 1
+                    reff = rad[i] * rad[j] / (rad[i] + rad[j])
+                    e = est[mat[i], mat[j]]
+                    u, h = _jkr_energy(dn, reff, e, alph[mat[i], mat[j], ALPHA_GAMMA])
+                    en += u
+                    ea += u - h
+                    kn = 4.0 / 3.0 * e * _jkr_a(dn, reff, e, alph[mat[i], mat[j], ALPHA_GAMMA])
+                    ks = ktr[mat[i], mat[j]] * kn
+                    et += 0.5 * ks * (hist[k, 0] ** 2 + hist[k, 1] ** 2 + hist[k, 2] ** 2)
+                    if roll:
+                        kr = 2.25 * kn * (alph[mat[i], mat[j], ALPHA_ROLLING] * reff) ** 2
+                        et += 0.5 * kr * (hist[k, 3] ** 2 + hist[k, 4] ** 2 + hist[k, 5] ** 2)
+            elif dn > 0.0:
                 cnt += 1
                 reff = rad[i] * rad[j] / (rad[i] + rad[j])
                 e = est[mat[i], mat[j]]
@@ -65,7 +100,21 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
             ax = w // 2
             gap = pos[i, ax] if w % 2 == 0 else L[ax] - pos[i, ax]
             dn = rad[i] - gap
-            if dn > 0.0:
+            if coh:
+                s = wslot[i]
+                if s >= 0 and whist[s, w, fcol] != 0.0:
+                    cw += 1
+                    e = estw[mat[i]]
+                    gm = alphw[mat[i], ALPHA_GAMMA]
+                    u, h = _jkr_energy(dn, rad[i], e, gm)
+                    en += u
+                    eaw += u - h
+                    kn = 4.0 / 3.0 * e * _jkr_a(dn, rad[i], e, gm)
+                    etw += 0.5 * ktrw[mat[i]] * kn * (whist[s, w, 0] ** 2 + whist[s, w, 1] ** 2 + whist[s, w, 2] ** 2)
+                    if roll:
+                        kr = 2.25 * kn * (alphw[mat[i], ALPHA_ROLLING] * rad[i]) ** 2
+                        etw += 0.5 * kr * (whist[s, w, 3] ** 2 + whist[s, w, 4] ** 2 + whist[s, w, 5] ** 2)
+            elif dn > 0.0:
                 cw += 1
                 e = estw[mat[i]]
                 en += 8.0 / 15.0 * e * math.sqrt(rad[i]) * dn ** 2.5
@@ -83,7 +132,21 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
             i = bcand[k]
             d = math.sqrt((bpos[b, 0] - pos[i, 0]) ** 2 + (bpos[b, 1] - pos[i, 1]) ** 2 + (bpos[b, 2] - pos[i, 2]) ** 2)
             dn = rad[i] + brad[b] - d
-            if dn > 0.0:
+            if coh:
+                if bhist[k, fcol] != 0.0:
+                    cb += 1
+                    reff = rad[i] * brad[b] / (rad[i] + brad[b])
+                    e = est[mat[i], bmat[b]]
+                    gm = alph[mat[i], bmat[b], ALPHA_GAMMA]
+                    u, h = _jkr_energy(dn, reff, e, gm)
+                    en += u
+                    ea += u - h
+                    kn = 4.0 / 3.0 * e * _jkr_a(dn, reff, e, gm)
+                    et += 0.5 * ktr[mat[i], bmat[b]] * kn * (bhist[k, 0] ** 2 + bhist[k, 1] ** 2 + bhist[k, 2] ** 2)
+                    if roll:
+                        kr = 2.25 * kn * (alph[mat[i], bmat[b], ALPHA_ROLLING] * reff) ** 2
+                        et += 0.5 * kr * (bhist[k, 3] ** 2 + bhist[k, 4] ** 2 + bhist[k, 5] ** 2)
+            elif dn > 0.0:
                 cb += 1
                 reff = rad[i] * brad[b] / (rad[i] + brad[b])
                 e = est[mat[i], bmat[b]]
@@ -94,7 +157,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 if roll:
                     kr = 2.25 * 4.0 / 3.0 * e * math.sqrt(reff * dn) * (alph[mat[i], bmat[b], ALPHA_ROLLING] * reff) ** 2
                     et += 0.5 * kr * (bhist[k, 3] ** 2 + bhist[k, 4] ** 2 + bhist[k, 5] ** 2)
-    return en, et, etw, cnt, cw, cb
+    return en, et, etw, cnt, cw, cb, ea, eaw
 
 
 @njit(**JIT)

@@ -104,6 +104,8 @@ ALPHA_PAPER = 1      # the paper's linear-oscillator value (alpha_paper)
 ALPHA_TANGENT = 2    # the tangential one times sqrt(k_s / k_n), as _hertz takes it
 ALPHA_ROLLING = 3    # not a damping multiplier: the rolling friction coefficient mu_r of the pair
                      # (contact.rolling_friction), kept in this table, which every contact kernel takes
+ALPHA_GAMMA = 4      # nor this: the pair's JKR work of adhesion gamma (contact.surface_energy, J/m^2)
+NALPHA = 5           # the table's slots
 
 # the friction code, ip[IP_FRICTION], that the contact kernels take as `fric`: no friction (no
 # tangential springs, no torques), or the Coulomb limit mu times the elastic normal force
@@ -117,6 +119,14 @@ FRICTION_CAP = 3     # the bits of the cap (fric & FRICTION_CAP: one of the two 
 # elastic-plastic rolling spring of contact._rolling, whose 3 more history values widen every
 # history array from 3 to 6 (state.State(roll=True)); without it nothing of it is computed
 FRICTION_ROLLING = 4
+# a bit beside them: JKR adhesion (contact.surface_energy > 0 somewhere, contact._jkr).  Every
+# history (pairs, wall slots, body candidates) has one more column, last: the contact's flag
+# (nonzero while the JKR contact holds, which it does down to its break overlap, below zero), so
+# the touch tests reach JKR_REACH further for a flagged contact.  Without it nothing of it is
+# computed and the histories keep their width.
+FRICTION_COHESION = 8
+JKR_REACH = 0.02     # a flagged contact is evaluated out to a gap of JKR_REACH x (r_i + r_j) (walls: x r_i);
+                     # stages/check refuses a deck whose break separation is not well inside it
 
 
 # ---- the cache key ---------------------------------------------------------------------------

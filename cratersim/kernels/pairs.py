@@ -7,9 +7,9 @@ import numpy as np
 from numba import njit, prange
 
 from .blocks import BALANCE_STEPS, _balance, _block_rows
-from .contact import _hertz, _rolling
-from .jit import (ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_WALLS, JITF,
-    _cycles, _without_nrt)
+from .contact import _hertz, _jkr, _rolling, _rolling_spring
+from .jit import (ALPHA_GAMMA, ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ,
+    FRICTION_COHESION, FRICTION_ROLLING, IP_WALLS, JITF, JKR_REACH, _cycles, _without_nrt)
 
 
 # ----------------------------------------------------------------------------------------
@@ -28,7 +28,8 @@ BST = 264
 # the spins w and their half-kicks dw of i and j, the pair's constants (E*, k_s/k_n, the damping
 # multipliers jit.ALPHA_NORMAL and ALPHA_TANGENT, mu) and the tangential spring h (the history);
 # with rolling resistance (jit.FRICTION_ROLLING) also mu_r and the rolling spring's rotation
-# theta (history columns 3..5), fields no other case gathers
+# theta (history columns 3..5), fields no other case gathers; with JKR adhesion
+# (jit.FRICTION_COHESION) the pair's work of adhesion gamma and the history's flag
 G_DX = 0
 G_DY = 1
 G_DZ = 2
@@ -66,12 +67,15 @@ G_MUR = 33
 G_RX = 34
 G_RY = 35
 G_RZ = 36
-NGF = 37
+G_GAM = 37
+G_FLAG = 38
+NGF = 39
 # its results, O[f * BST + q] (the cross pairs' slot columns of xc in the same order): the force
 # on i, n x g (g the tangential force on i, for the torques), the lever arms ci and cj, the normal
 # dashpot's dissipation and the tangential work of the step (the rolling spring's work included),
 # overlap / smaller radius, the new h; with rolling resistance the rolling torque M on j (-M on
-# i) and the new theta (xc has NOF columns with it, NOF_BASE without)
+# i) and the new theta (xc has NOF_ROLL columns with it, NOF_BASE without); with JKR adhesion the
+# new flag (whether the contact holds: xc has NOF columns)
 O_FX = 0
 O_FY = 1
 O_FZ = 2
@@ -93,7 +97,9 @@ O_MZ = 16
 O_RX = 17
 O_RY = 18
 O_RZ = 19
-NOF = 20
+NOF_ROLL = 20
+O_FLAG = 20
+NOF = 21
 
 
 @njit(inline="always", **JITF)
@@ -124,6 +130,8 @@ def _gather(G, q, i, j, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fr
         G[G_MU * BST + q] = mu[a, b]
         if fric & FRICTION_ROLLING:
             G[G_MUR * BST + q] = alph[a, b, ALPHA_ROLLING]
+        if fric & FRICTION_COHESION:
+            G[G_GAM * BST + q] = alph[a, b, ALPHA_GAMMA]
     if fric:
         G[G_WIX * BST + q] = omg[i, 0]
         G[G_WIY * BST + q] = omg[i, 1]
@@ -151,9 +159,10 @@ def _put_lane(G, E, ul, dx, dy, dz, tag, i, j):
 
 
 @njit(inline="always", **JITF)
-def _peek_history(G, ul, hist, k, roll):
+def _peek_history(G, ul, hist, k, roll, fcol):
     """The history of pair k into lane ul, read only (a cross pair: both its blocks read it during
-    the pass; pair_forces writes it, new or cleared, after); roll: the rolling spring's too."""
+    the pass; pair_forces writes it, new or cleared, after); roll: the rolling spring's too;
+    fcol > 0: the JKR flag's column."""
     G[G_HX * BST + ul] = hist[k, 0]
     G[G_HY * BST + ul] = hist[k, 1]
     G[G_HZ * BST + ul] = hist[k, 2]
@@ -161,13 +170,17 @@ def _peek_history(G, ul, hist, k, roll):
         G[G_RX * BST + ul] = hist[k, 3]
         G[G_RY * BST + ul] = hist[k, 4]
         G[G_RZ * BST + ul] = hist[k, 5]
+    if fcol > 0:
+        G[G_FLAG * BST + ul] = hist[k, fcol]
 
 
 @njit(inline="always", **JITF)
-def _take_history(G, ul, hist, k, roll):
+def _take_history(G, ul, hist, k, roll, fcol):
     """The history of pair k goes with lane ul; a pair that does not touch keeps it cleared (a
     touching one gets its new history when the batch is summed)."""
-    _peek_history(G, ul, hist, k, roll)
+    _peek_history(G, ul, hist, k, roll, fcol)
+    if fcol > 0:
+        hist[k, fcol] = 0.0
     hist[k, 0] = 0.0
     hist[k, 1] = 0.0
     hist[k, 2] = 0.0
@@ -190,6 +203,7 @@ def _one_material(G, one, est, ktr, alph, mu):
             G[G_ALPHA_T * BST + q] = alph[a, a, ALPHA_TANGENT]
             G[G_MU * BST + q] = mu[a, a]
             G[G_MUR * BST + q] = alph[a, a, ALPHA_ROLLING]
+            G[G_GAM * BST + q] = alph[a, a, ALPHA_GAMMA]
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
@@ -332,12 +346,104 @@ def _batch_rolling(m, G, O, dt, fric):
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
+def _batch_jkr(m, G, O, dt, fric):
+    """_batch for JKR adhesion (jit.FRICTION_COHESION: contact._jkr, with the rolling spring
+    where FRICTION_ROLLING is set too): lanes 0..m-1 of G into O, the new flag in O_FLAG.  A lane
+    whose contact does not hold (a flagged pair beyond its break, gathered because the walk
+    reaches JKR_REACH further for it) comes out zero, its relative overlap -1 (not touching: the
+    cross pairs' column sums skip it); one that holds at a negative overlap has it 0."""
+    roll = (fric & FRICTION_ROLLING) != 0
+    for q in range(m):
+        dx = G[G_DX * BST + q]
+        dy = G[G_DY * BST + q]
+        dz = G[G_DZ * BST + q]
+        ri = G[G_RI * BST + q]
+        rj = G[G_RJ * BST + q]
+        mi = G[G_MI * BST + q]
+        mj = G[G_MJ * BST + q]
+        rs = ri + rj
+        dist = math.sqrt(dx * dx + dy * dy + dz * dz)
+        inv = 1.0 / dist
+        nx = dx * inv
+        ny = dy * inv
+        nz = dz * inv
+        dn = rs - dist
+        r_over = dn / min(ri, rj)
+        reff = ri * rj / rs
+        meff = mi * mj / (mi + mj)
+        vx = G[G_VX * BST + q]
+        vy = G[G_VY * BST + q]
+        vz = G[G_VZ * BST + q]
+        ux = G[G_UX * BST + q]
+        uy = G[G_UY * BST + q]
+        uz = G[G_UZ * BST + q]
+        vdot = vx * nx + vy * ny + vz * nz  # the translational normal speed (the rolling spring's)
+        ci = ri - 0.5 * dn
+        cj = rj - 0.5 * dn
+        wx = -cj * G[G_WJX * BST + q] - ci * G[G_WIX * BST + q]
+        wy = -cj * G[G_WJY * BST + q] - ci * G[G_WIY * BST + q]
+        wz = -cj * G[G_WJZ * BST + q] - ci * G[G_WIZ * BST + q]
+        vx += wy * nz - wz * ny
+        vy += wz * nx - wx * nz
+        vz += wx * ny - wy * nx
+        wx -= cj * G[G_DWJX * BST + q] + ci * G[G_DWIX * BST + q]
+        wy -= cj * G[G_DWJY * BST + q] + ci * G[G_DWIY * BST + q]
+        wz -= cj * G[G_DWJZ * BST + q] + ci * G[G_DWIZ * BST + q]
+        ux += wy * nz - wz * ny
+        uy += wz * nx - wx * nz
+        uz += wx * ny - wy * nx
+        fx, fy, fz, gx, gy, gz, dsn, dst, hx, hy, hz, live, kn, fcap, sl = _jkr(
+            nx, ny, nz, dn, reff, meff, vx, vy, vz, ux, uy, uz, G[G_EST * BST + q], G[G_KTR * BST + q],
+            G[G_ALPHA_N * BST + q], G[G_ALPHA_T * BST + q], G[G_MU * BST + q], G[G_GAM * BST + q],
+            G[G_FLAG * BST + q], dt, G[G_HX * BST + q], G[G_HY * BST + q], G[G_HZ * BST + q], fric)
+        O[O_FX * BST + q] = fx
+        O[O_FY * BST + q] = fy
+        O[O_FZ * BST + q] = fz
+        O[O_NGX * BST + q] = ny * gz - nz * gy
+        O[O_NGY * BST + q] = nz * gx - nx * gz
+        O[O_NGZ * BST + q] = nx * gy - ny * gx
+        O[O_CI * BST + q] = ci
+        O[O_CJ * BST + q] = cj
+        O[O_DIS_N * BST + q] = dsn
+        O[O_WORK_T * BST + q] = dst
+        O[O_OVER * BST + q] = (r_over if r_over > 0.0 else 0.0) if live else -1.0
+        O[O_HX * BST + q] = hx
+        O[O_HY * BST + q] = hy
+        O[O_HZ * BST + q] = hz
+        O[O_FLAG * BST + q] = 1.0 if live else 0.0
+        if roll:
+            wix = G[G_WIX * BST + q]
+            wiy = G[G_WIY * BST + q]
+            wiz = G[G_WIZ * BST + q]
+            wjx = G[G_WJX * BST + q]
+            wjy = G[G_WJY * BST + q]
+            wjz = G[G_WJZ * BST + q]
+            mx, my, mz, wr, rx, ry, rz = _rolling_spring(
+                nx, ny, nz, kn, fcap, sl, vdot, reff, G[G_MUR * BST + q], dt, wix - wjx, wiy - wjy, wiz - wjz,
+                (wix + G[G_DWIX * BST + q]) - (wjx + G[G_DWJX * BST + q]),
+                (wiy + G[G_DWIY * BST + q]) - (wjy + G[G_DWJY * BST + q]),
+                (wiz + G[G_DWIZ * BST + q]) - (wjz + G[G_DWJZ * BST + q]),
+                G[G_RX * BST + q], G[G_RY * BST + q], G[G_RZ * BST + q])
+            O[O_WORK_T * BST + q] += wr
+            O[O_MX * BST + q] = mx
+            O[O_MY * BST + q] = my
+            O[O_MZ * BST + q] = mz
+            O[O_RX * BST + q] = rx
+            O[O_RY * BST + q] = ry
+            O[O_RZ * BST + q] = rz
+
+
+@njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _xflush(m, G, O, E, xc, dt, fric):
     """Evaluate a batch of cross pairs (E[0, q]: the slot of lane q) into their slots, the new
     history too (columns 11-13: the pair's row block reads hist meanwhile; pair_forces copies
     it back after the pass)."""
-    _batch(m, G, O, dt, fric)
-    nc = (NOF if (fric & FRICTION_ROLLING) != 0 else NOF_BASE) if fric else O_HX
+    if (fric & FRICTION_COHESION) != 0:
+        _batch_jkr(m, G, O, dt, fric)
+        nc = NOF
+    else:
+        _batch(m, G, O, dt, fric)
+        nc = (NOF_ROLL if (fric & FRICTION_ROLLING) != 0 else NOF_BASE) if fric else O_HX
     for q in range(m):
         s = np.uint64(E[0, q])
         for c in range(nc):
@@ -352,6 +458,7 @@ def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist
     block's column sums (pair_forces).  The row's block evaluates the same pairs from the same
     inputs with the same code for its row sums, so the two agree to the bit."""
     roll = (fric & FRICTION_ROLLING) != 0
+    fcol = ((6 if roll else 3) if (fric & FRICTION_COHESION) != 0 else 0)  # the JKR flag's column, or 0
     m = np.int64(0)  # not a literal 0: numba would compile the batch kernels for it too
     for s in range(s0, s1):
         # every slot is written to lane m, which the next one overwrites if the pair does
@@ -367,8 +474,12 @@ def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist
         ul = np.uint64(m)
         _put_lane(G, E, ul, dx, dy, dz, s, i, j)
         if fric:
-            _peek_history(G, ul, hist, k, roll)
+            _peek_history(G, ul, hist, k, roll, fcol)
         xc[us, O_OVER] = -1.0
+        if fcol > 0:
+            # a JKR contact that holds is evaluated out to a gap of JKR_REACH rs (_batch_jkr
+            # decides whether it still holds)
+            rs = rs * (1.0 + JKR_REACH) if hist[k, fcol] != 0.0 else rs
         m += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
         if m == BATCH:
             _lanes(m, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
@@ -386,8 +497,12 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
     only: its column and history are its column block's, from its slot); rows
     cur..upto-1 are complete after this one and get their totals; the open row's partial sums
     stay in R.  Returns upto."""
+    fcol = (((6 if (fric & FRICTION_ROLLING) != 0 else 3) if (fric & FRICTION_COHESION) != 0 else 0))
     if nl > 0:
-        _batch(nl, G, O, dt, fric)
+        if fcol > 0:
+            _batch_jkr(nl, G, O, dt, fric)
+        else:
+            _batch(nl, G, O, dt, fric)
     roll = (fric & FRICTION_ROLLING) != 0
     fxi = R[0]
     fyi = R[1]
@@ -458,6 +573,8 @@ def _flush(nl, cur, upto, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc
                     hist[uk, 3] = O[O_RX * BST + q]
                     hist[uk, 4] = O[O_RY * BST + q]
                     hist[uk, 5] = O[O_RZ * BST + q]
+                if fcol > 0:
+                    hist[uk, fcol] = O[O_FLAG * BST + q]
         fxi += fx
         fyi += fy
         fzi += fz
@@ -503,6 +620,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     (docs/performance.md)."""
     R[10] = float(_cycles())  # the block's start and end (cycle counter: bench/phases.py --blocks)
     roll = (fric & FRICTION_ROLLING) != 0
+    fcol = ((6 if roll else 3) if (fric & FRICTION_COHESION) != 0 else 0)  # the JKR flag's column, or 0
     _one_material(G, one, est, ktr, alph, mu)
     if not direct:
         # the cross pairs into this block's columns (rows of earlier blocks) into their slots
@@ -562,13 +680,17 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
             dy = pos[uj, 1] - yi
             dz = pos[uj, 2] - zi
             rs = ri + rad[uj]
+            if fcol > 0:
+                # a JKR contact that holds is evaluated out to a gap of JKR_REACH rs (_batch_jkr
+                # decides whether it still holds)
+                rs = rs * (1.0 + JKR_REACH) if hist[uk, fcol] != 0.0 else rs
             ul = np.uint64(nl)
             _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
             if fric:
                 if j < hi:
-                    _take_history(G, ul, hist, uk, roll)
+                    _take_history(G, ul, hist, uk, roll, fcol)
                 else:
-                    _peek_history(G, ul, hist, uk, roll)
+                    _peek_history(G, ul, hist, uk, roll, fcol)
             nl += 1 if dx * dx + dy * dy + dz * dz < rs * rs else 0
             if nl == BATCH:
                 _lanes(nl, G, E, vel, omg, dv, dw, rad, mass, mat, est, ktr, alph, mu, fric, one)
@@ -618,7 +740,8 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
     buffers (batg, bato, bent, bsum: as many as the state has blocks, nblocks).
     xc columns: force on i (3), n x g (3), ci, cj, dissipation normal, tangential, the
     relative overlap (-1: the pair does not touch), the new history (3); with rolling
-    resistance the rolling torque on j (3) and the new rolling history (3).
+    resistance the rolling torque on j (3) and the new rolling history (3); with JKR adhesion
+    the new flag (_batch_jkr).
     After its rows, each block does the wall contacts of its grains (_wall_slots on
     the slots of grains lo..hi-1: wgrain is in grain order) and takes the largest relative
     overlap of its grains (bsum[blk, 9]; columns 10 and 11: the cycle counter at its start and
@@ -660,6 +783,8 @@ def pair_forces(_pair_block_, _cross_eval_, _wall_slots_, pos, vel, omg, dv, dw,
                 hist[k, 3] = xc[uq, O_RX] if t else 0.0
                 hist[k, 4] = xc[uq, O_RY] if t else 0.0
                 hist[k, 5] = xc[uq, O_RZ] if t else 0.0
+            if (fric & FRICTION_COHESION) != 0:
+                hist[k, hist.shape[1] - 1] = xc[uq, O_FLAG] if t else 0.0
     if not direct and bsum[nb - 1, 13] >= BALANCE_STEPS:
         # (after the histories' copy back: that reads the cross slots of this pass)
         _balance(nstart, nj, n, bsum, trs, xk, xr)

@@ -6,8 +6,9 @@ import math
 import numpy as np
 from numba import njit
 
-from .contact import _contact_inline, _rolling
-from .jit import ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_ROLLING, JITF, _without_nrt
+from .contact import _contact_inline, _jkr_contact_inline, _rolling, _rolling_spring
+from .jit import (ALPHA_GAMMA, ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_COHESION, FRICTION_ROLLING, JITF,
+    JKR_REACH, _without_nrt)
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
@@ -19,8 +20,12 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
     (A function, not a parallel loop's body: numba's parfor passes made that compile longer
     and the code slower; docs/performance.md.)  With rolling resistance (jit.FRICTION_ROLLING) the
     wall's rolling torque on the grain (contact._rolling, R* = the grain's radius, the wall still)
-    goes with the tangential torque, its spring in whist[s, w, 3:6]."""
+    goes with the tangential torque, its spring in whist[s, w, 3:6].  With JKR adhesion
+    (jit.FRICTION_COHESION; contact._jkr, R* = the grain's radius) the flag of a wall contact is
+    whist[s, w, -1], and a contact that holds is evaluated out to a gap of JKR_REACH r."""
     roll = (fric & FRICTION_ROLLING) != 0
+    coh = (fric & FRICTION_COHESION) != 0
+    fcol = whist.shape[2] - 1
     for s in range(lo, hi):
         i = np.uint64(wgrain[s])  # (unsigned: see pair_forces)
         ri = rad[i]
@@ -49,7 +54,10 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
             else:
                 gap = (Lx if ax == 0 else (Ly if ax == 1 else Lz)) - x
             dn = ri - gap
-            if dn <= 0.0:
+            reach = 0.0
+            if coh:
+                reach = -JKR_REACH * ri if whist[s, w, fcol] != 0.0 else 0.0
+            if dn <= reach:
                 if fric:
                     whist[s, w, 0] = 0.0
                     whist[s, w, 1] = 0.0
@@ -58,6 +66,8 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                         whist[s, w, 3] = 0.0
                         whist[s, w, 4] = 0.0
                         whist[s, w, 5] = 0.0
+                    if coh:
+                        whist[s, w, fcol] = 0.0
                 continue
             if dn / ri > ovl[i]:
                 ovl[i] = dn / ri
@@ -92,6 +102,39 @@ def _wall_slots(lo, hi, pos, vel, omg, dv, dw, frc, trq, rad, mass, mat, wgrain,
                 ux += wy * nz - wz * ny
                 uy += wz * nx - wx * nz
                 uz += wx * ny - wy * nx
+            if coh:
+                fx, fy, fz, gx, gy, gz, dsn, dst, live, kn, fcap, sl = _jkr_contact_inline(
+                    nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, ALPHA_NORMAL],
+                    alphw[m, ALPHA_TANGENT], muw[m], alphw[m, ALPHA_GAMMA], dt, hrow, w, fcol, fric)
+                # the wall force less its Hertz part (the adhesion's work is booked with it)
+                fel = 4.0 / 3.0 * estw[m] * math.sqrt(ri * dn) * dn if dn > 0.0 else 0.0
+                frc[i, 0] += fx
+                frc[i, 1] += fy
+                frc[i, 2] += fz
+                fdw[s, 0] += fx + fel * nx
+                fdw[s, 1] += fy + fel * ny
+                fdw[s, 2] += fz + fel * nz
+                tx_ = ci * (ny * gz - nz * gy)
+                ty_ = ci * (nz * gx - nx * gz)
+                tz_ = ci * (nx * gy - ny * gx)
+                if roll:
+                    mx, my, mz, _wr, rx, ry, rz = _rolling_spring(
+                        nx, ny, nz, kn, fcap, sl, vx * nx + vy * ny + vz * nz, ri, alphw[m, ALPHA_ROLLING], dt,
+                        omg[i, 0], omg[i, 1], omg[i, 2], omg[i, 0] + dw[i, 0], omg[i, 1] + dw[i, 1],
+                        omg[i, 2] + dw[i, 2], whist[s, w, 3], whist[s, w, 4], whist[s, w, 5])
+                    whist[s, w, 3] = rx if live else 0.0
+                    whist[s, w, 4] = ry if live else 0.0
+                    whist[s, w, 5] = rz if live else 0.0
+                    tx_ -= mx if live else 0.0
+                    ty_ -= my if live else 0.0
+                    tz_ -= mz if live else 0.0
+                trq[i, 0] += tx_
+                trq[i, 1] += ty_
+                trq[i, 2] += tz_
+                tdw[s, 0] += tx_
+                tdw[s, 1] += ty_
+                tdw[s, 2] += tz_
+                continue
             fx, fy, fz, gx, gy, gz, dsn, dst = _contact_inline(
                 nx, ny, nz, dn, ri, mi, vx, vy, vz, ux, uy, uz, estw[m], ktrw[m], alphw[m, ALPHA_NORMAL], alphw[m, ALPHA_TANGENT], muw[m], dt,
                 hrow, w, fric)

@@ -216,6 +216,7 @@ class Engine:
         self.nb = g.nb
         self.tangent = g.tangent
         self.roll = g.roll
+        self.coh = g.coh
         self.dec = Decomposition(sim.deck.box.size, comm.size)
         self.rank = comm.rank
         self.fp = sim.fp.copy()
@@ -284,7 +285,7 @@ class Engine:
     def _install(self, parts, nown, bodies, table, btable, recv_pids, send_pids, pair_cap, cand_cap, at_ref=False):
         n = int(sum(p["pid"].shape[0] for p in parts))
         st = State(n, self.nb, self.tangent, self.ncell, pair_cap=pair_cap, cand_cap=cand_cap if self.nb else 1,
-                   roll=self.roll)
+                   roll=self.roll, coh=self.coh)
         for k in parts[0]:
             if n:
                 st.set_column(k, np.concatenate([p[k] for p in parts]))
@@ -346,7 +347,7 @@ class Engine:
             if self.tangent:
                 cb = s.brad[b] - 0.5 * s.bovl[ks] * s.rad[s.bcand[ks]]  # the lever arm, as advance takes it
                 cols.append(cb[:, None] * s.bt[ks, :3])
-                if s.bt.shape[1] > 3:  # rolling resistance: the rolling torques on the body (body_forces)
+                if s.roll:  # rolling resistance: the rolling torques on the body (body_forces)
                     cols.append(s.bt[ks, 3:6])
             mine.append(np.concatenate(cols, axis=1))
         allp = self.c.allgather(mine)

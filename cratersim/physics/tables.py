@@ -24,7 +24,8 @@ def material_names(deck) -> list[str]:
 class Tables:
     """Per material pair and per material-wall coefficients, as the kernels take them.  alph[a, b]
     and alphw[a] hold the damping multipliers (kernels.ALPHA_NORMAL, ALPHA_PAPER, ALPHA_TANGENT)
-    and, in slot kernels.ALPHA_ROLLING, the rolling friction coefficient mu_r."""
+    and, in slot kernels.ALPHA_ROLLING, the rolling friction coefficient mu_r, in slot
+    kernels.ALPHA_GAMMA the JKR work of adhesion gamma (contact.surface_energy)."""
     names: list[str]
     E: np.ndarray
     nu: np.ndarray
@@ -50,7 +51,7 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
     E = np.array([E_override.get(n, m.youngs_modulus) for n, m in zip(names, mats)])
     nu = np.array([m.poisson_ratio for m in mats])
     rho = np.array([m.density for m in mats])
-    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm, 4)); mu = np.zeros((nm, nm))
+    est = np.zeros((nm, nm)); ktr = np.zeros((nm, nm)); alph = np.zeros((nm, nm, 5)); mu = np.zeros((nm, nm))
     e_pair = np.zeros((nm, nm))
     model = deck.contact.damping
     for a in range(nm):
@@ -62,10 +63,11 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
             alph[a, b, 1] = alpha_paper(e)
             alph[a, b, 2] = alph[a, b, 1] * math.sqrt(ktr[a, b])  # as the kernels take it
             alph[a, b, 3] = deck.pair_rolling(names[a], names[b])  # mu_r (kernels.ALPHA_ROLLING)
+            alph[a, b, 4] = deck.pair_surface_energy(names[a], names[b])  # gamma (kernels.ALPHA_GAMMA)
             mu[a, b] = m_
             e_pair[a, b] = e
     w = deck.walls
-    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros((nm, 4)); muw = np.zeros(nm)
+    estw = np.zeros(nm); ktrw = np.zeros(nm); alphw = np.zeros((nm, 5)); muw = np.zeros(nm)
     for a in range(nm):
         if w.material is None:
             estw[a] = effective_modulus(E[a], nu[a], None, None)
@@ -79,6 +81,7 @@ def build_tables(deck, names: list[str], E_override: dict | None = None) -> Tabl
         alphw[a, 1] = alpha_paper(w.restitution)
         alphw[a, 2] = alphw[a, 1] * math.sqrt(ktrw[a])
         alphw[a, 3] = deck.wall_rolling
+        alphw[a, 4] = deck.wall_surface_energy
         muw[a] = w.friction
     return Tables(names, E, nu, rho, est, ktr, alph, mu, estw, ktrw, alphw, muw, e_pair, w.restitution, model,
                   deck.contact.friction_cap)

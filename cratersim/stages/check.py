@@ -142,6 +142,31 @@ def refuse_static_load(deck: "Deck", stages: list) -> None:
         f"{_floor2(s * STATIC_DASHPOT_TARGET / num):.2g} (now {s:g}), or a lower gravity.g.")
 
 
+def refuse_far_adhesion(deck: "Deck", tables, rmin: float, rmax: float) -> None:
+    """JKR adhesion (contact.surface_energy) whose break separation the kernels would not reach:
+    a contact that holds is evaluated out to a gap of kernels.JKR_REACH (r_i + r_j) (walls: r_i),
+    and must stay in the Verlet list (its skin shrinks to kernels.SKIN_MIN of the deck's).  The
+    break separation 3 (pi gamma / (8 E*))^(2/3) R*^(1/3) is bounded at R* = the largest radius."""
+    from ..kernels import ALPHA_GAMMA, JKR_REACH, SKIN_MIN
+    reach = 0.5 * min(JKR_REACH * rmin, SKIN_MIN * deck.neighbour.skin * rmax)
+    cases = [(float(tables.alph[a, b, ALPHA_GAMMA]), float(tables.est[a, b]))
+             for a in range(len(tables.names)) for b in range(len(tables.names))]
+    if deck.walls.enabled:
+        cases += [(float(tables.alphw[a, ALPHA_GAMMA]), float(tables.estw[a])) for a in range(len(tables.names))]
+    for gam, est in cases:
+        if gam <= 0:
+            continue
+        brk = 3.0 * (math.pi * gam / (8.0 * est)) ** (2.0 / 3.0) * rmax ** (1.0 / 3.0)
+        if brk > reach:
+            fit = _floor2(8.0 * est / math.pi * (reach / (3.0 * rmax ** (1.0 / 3.0))) ** 1.5)
+            raise DeckError(
+                f"contact.surface_energy: a JKR work of adhesion of {gam:g} J/m^2 on a modulus E* = {est:.3g} Pa "
+                f"breaks contacts only at a gap of {brk:.3g} m, more than the {reach:.3g} m out to which "
+                f"cratersim follows a contact that holds (kernels.JKR_REACH of the smallest grain, half the "
+                f"smallest Verlet skin). Lower contact.surface_energy (and walls.surface_energy, the pairs') "
+                f"to at most {fit:.2g} J/m^2 or raise the Young's modulus.")
+
+
 def refuse_unrunnable_bed(deck: "Deck") -> None:
     """A bed deck that validates but whose deposit cannot run, or would write a wrong bed."""
     from ..physics.tables import build_tables, material_names
@@ -180,6 +205,10 @@ def refuse_unrunnable_bed(deck: "Deck") -> None:
     refuse_stiff_dashpots(deck, [p.material])
     pl = plan(deck)
     rmin = float(pl["radii"].min())
+    # 3b. JKR adhesion breaking beyond what the kernels follow
+    if deck.cohesive:  # (at the real modulus and at the fall's softer one, which breaks farther)
+        for t in (build_tables(deck, names), pl["tables_fall"]):
+            refuse_far_adhesion(deck, t, rmin, float(pl["radii"].max()))
     # 4. the fall: landing at the largest expected speed must stay within the overlap guard
     tf = pl["tables_fall"]
     m = 4.0 / 3.0 * math.pi * rmin ** 3 * float(tf.rho[0])

@@ -30,6 +30,7 @@ from ..physics.tables import build_tables, material_names
 from ..physics.timestep import adaptive_limits, follows_flow, time_step
 from ..scene import make_simulation
 from ..solver import Simulation
+from ..state import copy_history
 from ..parallel.comm import is_writer
 from .common import Runner
 
@@ -194,6 +195,9 @@ def _adaptive_limits(deck, ip, rmin):
 
 def _refuse_start(deck, sim):
     """The built scene: the projectile must start clear of the bed, the bed within the guard."""
+    if deck.cohesive:
+        from .check import refuse_far_adhesion
+        refuse_far_adhesion(deck, sim.tables, float(sim.state.rad.min()), float(sim.state.rad.max()))
     sim.prime()  # lists and the initial forces (the first step would do it): per-grain overlaps
     s = sim.state
     L = deck.box.size
@@ -255,9 +259,8 @@ def run_impact(deck, deck_text, out_path, console, force=False, until=None):
     s.nstart[:] = bs.nstart
     s.nj[:npair] = bs.nj[:npair]
     if s.tangent and bs.tangent:
-        w = min(s.hw, bs.hw)  # a bed without rolling resistance: its rolling springs start at zero
-        s.hist[:npair] = 0.0
-        s.hist[:npair, :w] = bs.hist[:npair, :w]
+        # a bed without rolling resistance (JKR adhesion): its rolling springs (flags) start at zero
+        copy_history(s.hist[:npair], bs.hist[:npair])
         s.set_wall_history(bs.wall_history())  # completed by that first rebuild
     s.xref[:] = bs.xref
     sim.set_dt(ip["limits"].dt)

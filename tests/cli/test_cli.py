@@ -48,6 +48,10 @@ BAD = {
     "negative wall rolling friction": ("[walls]\nrolling_friction=-0.1\n", "walls.rolling_friction"),
     "negative pair rolling friction": ("[[contact.pairs]]\nmaterials=['a','a']\nrolling_friction=-1\n",
                                        "contact.pairs.0.rolling_friction"),
+    "negative surface energy": ("[contact]\nsurface_energy=-0.1\n", "contact.surface_energy"),
+    "negative wall surface energy": ("[walls]\nsurface_energy=-0.1\n", "walls.surface_energy"),
+    "negative pair surface energy": ("[[contact.pairs]]\nmaterials=['a','a']\nsurface_energy=-1\n",
+                                     "contact.pairs.0.surface_energy"),
     "wrong type": ("[gravity]\ng='strong'\n", "gravity.g"),
     "box too small": ("[particles]\ncount=100000\n", "random close packing"),
     "unknown material": ("[particles]\nmaterial='basalt'\n", "basalt"),
@@ -78,6 +82,19 @@ def test_bad_decks_exit_2_with_the_key(tmp_path, name):
     assert expect in msg, msg
     assert "Traceback" not in msg
     assert str(p.name) in msg or "bad.toml" in msg
+
+
+def test_surface_energy_whose_contacts_break_beyond_reach_exits_2(tmp_path):
+    """A JKR work of adhesion whose break separation the kernels would not follow (stages.check)."""
+    p = tmp_path / "bad.toml"
+    p.write_text(_merge(BASE, "[contact]\nsurface_energy=1e6\n"))
+    r = run("check", p)
+    msg = r.stdout + r.stderr
+    assert r.returncode == 2, msg
+    assert "contact.surface_energy" in msg and "Traceback" not in msg
+    p.write_text(_merge(BASE, "[contact]\nsurface_energy=0.05\n"))
+    r = run("check", p)
+    assert r.returncode == 0, r.stdout + r.stderr
 
 
 def test_bad_override_and_missing_file(tmp_path):

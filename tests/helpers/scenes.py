@@ -19,16 +19,18 @@ LIMESTONE = dict(density=2500.0, youngs_modulus=2.0e10, poisson_ratio=0.25)
 def make_deck(*, material=GLASS, radius=0.01, count=2, box=(0.1, 0.1, 0.1), restitution=1.0,
               friction=0.0, damping="calibrated", walls=False, wall_restitution=0.0,
               wall_friction=0.5, g=0.0, lid=False, max_overlap=0.5, radius_spread=0.0,
-              skin=0.3, rolling=0.0, wall_rolling=None):
+              skin=0.3, rolling=0.0, wall_rolling=None, surface_energy=0.0, wall_surface_energy=None,
+              friction_cap="elastic"):
     return validate({
         "box": {"size": list(box), "lid": lid},
         "particles": {"radius": radius, "count": count, "material": "grain",
                       "radius_spread": radius_spread},
         "materials": {"grain": dict(material)},
         "contact": {"restitution": restitution, "friction": friction, "damping": damping,
-                    "rolling_friction": rolling},
+                    "rolling_friction": rolling, "surface_energy": surface_energy,
+                    "friction_cap": friction_cap},
         "walls": {"enabled": walls, "restitution": wall_restitution, "friction": wall_friction,
-                  "rolling_friction": wall_rolling},
+                  "rolling_friction": wall_rolling, "surface_energy": wall_surface_energy},
         "gravity": {"g": g},
         "guard": {"max_overlap": max_overlap},
         "neighbour": {"skin": skin},
@@ -96,18 +98,19 @@ def cloud(n_side, radius, spread, spacing, speed, seed, centre=(0.5, 0.5, 0.5), 
     return pos, radii, vel, omg
 
 
-def walled_cloud(n_side, seed, radius=1e-3, rolling=0.0):
+def walled_cloud(n_side, seed, radius=1e-3, rolling=0.0, surface_energy=0.0):
     """A frictional glass cloud(n_side, ...) with slight overlaps in a box whose side walls and
     floor touch the outer grains (walls and grains e 0.2 / 0.4, mu 0.5, g), dt = t_c / 50 of a
-    2 m/s Hertz collision: contacts and wall contacts from the first step.  Returns the
-    Simulation (not yet advanced)."""
+    2 m/s Hertz collision: contacts and wall contacts from the first step (rolling,
+    surface_energy: contact.rolling_friction, contact.surface_energy).  Returns the Simulation
+    (not yet advanced)."""
     spacing = 0.97                                       # slight overlaps: contacts from the start
     a = spacing * 2.0 * radius * 1.2                     # the lattice constant of cloud(...)
     L = (n_side - 1) * a + 2.0 * radius * 0.97           # side walls and floor touch the outer grains
     pos, rad, vel, omg = cloud(n_side, radius, 0.2, spacing, 0.5, seed, centre=(L / 2, L / 2, L / 2))
     deck = make_deck(material=GLASS, radius=radius, count=len(rad), box=(L, L, 2 * L), restitution=0.4,
                      friction=0.5, walls=True, wall_restitution=0.2, wall_friction=0.5, g=9.8,
-                     radius_spread=0.2, rolling=rolling)
+                     radius_spread=0.2, rolling=rolling, surface_energy=surface_energy)
     sim = make_simulation(deck, pos, rad, vel=vel, omg=omg)
     m = sphere_mass(radius, GLASS["density"])
     E, nu = GLASS["youngs_modulus"], GLASS["poisson_ratio"]

@@ -7,18 +7,19 @@ import pytest
 from helpers.scenes import walled_cloud
 
 
-def _scene(rolling=0.0):
-    sim = walled_cloud(6, 7, rolling=rolling)
+def _scene(rolling=0.0, gamma=0.0):
+    sim = walled_cloud(6, 7, rolling=rolling, surface_energy=gamma)
     sim.advance(200)
     return sim
 
 
-@pytest.mark.parametrize("rolling", [0.0, 0.3])
-def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path, rolling):
-    """(rolling: contact.rolling_friction, whose springs are 3 more history columns)"""
+@pytest.mark.parametrize("rolling, gamma", [(0.0, 0.0), (0.3, 0.0), (0.0, 5.0), (0.3, 5.0)])
+def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path, rolling, gamma):
+    """(rolling: contact.rolling_friction, whose springs are 3 more history columns; gamma:
+    contact.surface_energy, whose flag is one more, and the adhesive energy's reference)"""
     from cratersim.io.files import read_state, save_state
     from cratersim.solver import Simulation
-    sim = _scene(rolling)
+    sim = _scene(rolling, gamma)
     dense = sim.state.wall_history()
     assert np.count_nonzero(dense) > 0                 # walls carry tangential springs
     with h5py.File(tmp_path / "s.h5", "w") as f:
@@ -30,15 +31,20 @@ def test_checkpoint_keeps_wall_slots_and_restarts_bitwise(tmp_path, rolling):
     assert np.array_equal(back.state.wgrain[:nw], sim.state.wgrain[:nw])
     assert np.array_equal(back.state.wslot, sim.state.wslot)
     assert np.array_equal(back.state.wall_history(), dense)
-    assert back.state.roll == (rolling > 0) and back.ip[3] == sim.ip[3]
+    assert back.state.roll == (rolling > 0) and back.state.coh == (gamma > 0) and back.ip[3] == sim.ip[3]
+    npair = int(sim.state.nstart[sim.state.n])
     if rolling:
-        assert np.any(dense[:, :, 3:] != 0.0), "the walls' rolling springs are loaded"
-        npair = int(sim.state.nstart[sim.state.n])
+        assert np.any(dense[:, :, 3:6] != 0.0), "the walls' rolling springs are loaded"
+        assert np.array_equal(back.state.hist[:npair], sim.state.hist[:npair])
+    if gamma:
+        assert np.count_nonzero(dense[:, :, -1]) > 5 and np.count_nonzero(sim.state.hist[:npair, -1]) > 5
         assert np.array_equal(back.state.hist[:npair], sim.state.hist[:npair])
     sim.advance(150)
     back.advance(150)
     for name in ("pos", "vel", "omg"):
         assert np.array_equal(back.by_id(name), sim.by_id(name)), name
+    e1, e2 = sim.energies(), back.energies()
+    assert e1["total"] == e2["total"] and e1["dissipated_normal"] == e2["dissipated_normal"]
 
 
 def test_a_dense_wall_history_from_before_slots_still_loads(tmp_path):

@@ -7,10 +7,10 @@ import pytest
 from helpers.scenes import walled_cloud, walled_column
 
 
-def _run(threads, nsteps=300, rolling=0.0):
+def _run(threads, nsteps=300, rolling=0.0, gamma=0.0):
     numba.set_num_threads(threads)
     assert numba.get_num_threads() == threads
-    sim = walled_cloud(7, 21, rolling=rolling)
+    sim = walled_cloud(7, 21, rolling=rolling, surface_energy=gamma)
     sim.advance(nsteps // 2)
     sim.ip[8] = 1                                  # force a rebuild (re-sort) mid-run as well
     sim.advance(nsteps - nsteps // 2)
@@ -19,15 +19,18 @@ def _run(threads, nsteps=300, rolling=0.0):
 
 
 @pytest.mark.skipif(numba.config.NUMBA_NUM_THREADS < 2, reason="needs at least 2 numba threads")
-@pytest.mark.parametrize("rolling", [0.0, 0.3])
-def test_bitwise_identical_one_and_two_threads(rolling):
-    """(rolling: contact.rolling_friction, the rolling torques in the row and column sums)"""
-    s1, e1 = _run(1, rolling=rolling)
-    s2, e2 = _run(2, rolling=rolling)
+@pytest.mark.parametrize("rolling, gamma", [(0.0, 0.0), (0.3, 0.0), (0.0, 5.0), (0.3, 5.0)])
+def test_bitwise_identical_one_and_two_threads(rolling, gamma):
+    """(rolling: contact.rolling_friction, the rolling torques in the row and column sums;
+    gamma: contact.surface_energy, JKR contacts held below zero overlap by their flag)"""
+    s1, e1 = _run(1, rolling=rolling, gamma=gamma)
+    s2, e2 = _run(2, rolling=rolling, gamma=gamma)
     numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
-    assert s1.state.roll == (rolling > 0)
+    assert s1.state.roll == (rolling > 0) and s1.state.coh == (gamma > 0)
     if rolling:
-        assert np.any(s1.state.hist[:, 3:] != 0.0) and int(s2.state.trs[s2.state.n]) > 0
+        assert np.any(s1.state.hist[:, 3:6] != 0.0) and int(s2.state.trs[s2.state.n]) > 0
+    if gamma:
+        assert np.count_nonzero(s1.state.hist[:, -1]) > 5 and int(s2.state.trs[s2.state.n]) > 0
     assert e1["contacts"] > 30 and e1["wall_contacts"] > 5, "the scene must be in contact"
     assert s1.ip[7] > 3, "several rebuilds"
     assert e1["dissipated_tangential"] > 0.0

@@ -9,7 +9,8 @@ edge (grains exactly on the rank cut, at rest on the floor, one dropped on the m
 fail (rank 1 raises: the job must abort, not hang), blowup (the pile with 40 times the
 stable dt: the stability guard must stop every rank with one message).  A name ending in
 "_roll" (pile_roll, body_roll) is that scene with rolling resistance (contact.rolling_friction
-0.3: the rolling springs' histories migrate with the grains).  Rank 0 saves arrays by particle id.
+0.3: the rolling springs' histories migrate with the grains), "_coh" (pile_coh, body_coh) with
+JKR adhesion (contact.surface_energy 0.3: the contacts' flags migrate, held contacts cross the cut).  Rank 0 saves arrays by particle id.
 exact: with parallel.reproducible (one process runs the engine too).
 """
 import sys
@@ -46,6 +47,9 @@ def main(scene, nsteps, out, exact=False):
     if scene.endswith("_roll"):
         scene = scene[: -len("_roll")]
         data["contact"] = dict(data["contact"], rolling_friction=0.3)
+    if scene.endswith("_coh"):
+        scene = scene[: -len("_coh")]
+        data["contact"] = dict(data["contact"], surface_energy=0.3)
     if scene == "gas":
         data["gravity"] = dict(g=0.0)
         data["particles"] = dict(data["particles"], count=400)
@@ -105,7 +109,7 @@ def main(scene, nsteps, out, exact=False):
                  trq=sim.by_id("trq"), acc=sim.by_id("acc"),
                  cpg=sim.contacts_per_grain(), pid=np.sort(s.pid), e0=e0["total"], e1=e1["total"],
                  contacts=e1["contacts"], migrated=migrated,
-                 rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, roll=int(s.roll), **extra)
+                 rebuilds=eng.rebuilds if eng else 0, ranks=comm.size, roll=int(s.roll), coh=int(s.coh), **extra)
 
 
 if __name__ == "__main__":

@@ -50,13 +50,15 @@ def scene(name, steps, ranks, tmp):
 
 
 @pytest.mark.parametrize("name,steps,ranks", [("pile", 2000, 2), ("body", 3000, 2), ("body", 3000, 4),
-                                              ("pile_roll", 2000, 2), ("body_roll", 3000, 2)])
+                                              ("pile_roll", 2000, 2), ("body_roll", 3000, 2),
+                                              ("pile_coh", 2000, 2), ("body_coh", 3000, 2)])
 def test_one_and_n_ranks_agree_by_id(name, steps, ranks, tmp_path):
     """2 ranks: two slabs; 4 ranks: 2 x 2 bricks (ghosts through edges and corners); _roll:
-    with rolling resistance."""
+    with rolling resistance; _coh: with JKR adhesion."""
     a = scene(name, steps, 1, tmp_path)
     b = scene(name, steps, ranks, tmp_path)
     assert int(a["roll"]) == int(b["roll"]) == int(name.endswith("_roll"))
+    assert int(a["coh"]) == int(b["coh"]) == int(name.endswith("_coh"))
     assert int(b["ranks"]) == ranks and int(a["ranks"]) == 1
     assert np.array_equal(a["pid"], np.arange(a["pid"].shape[0]))
     assert np.array_equal(b["pid"], a["pid"])
