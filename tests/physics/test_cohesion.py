@@ -117,6 +117,51 @@ def test_pull_off_force_and_break_separation():
     assert e["elastic_normal"] == 0.0 and e["contacts"] == 0
 
 
+@pytest.mark.parametrize("support", ["wall", "body"])
+def test_pull_off_from_the_floor_and_from_the_projectile(support):
+    """The same at the floor (R* = r, E* = E / (1 - nu^2) on the rigid wall; walls.surface_energy
+    follows contact's) and on a fixed large body of radius 4 r (R* = 0.8 r): the largest tension
+    is 3/2 pi gamma R*, the break at d_c."""
+    nu = SOFT["poisson_ratio"]
+    rb = 4.0 * R
+    if support == "wall":
+        reff, est = R, SOFT["youngs_modulus"] / (1.0 - nu * nu)
+    else:
+        reff, est = R * rb / (R + rb), _estar()
+    cf = jkr_closed_forms(reff, est, GAMMA)
+    dc = abs(cf["d_c"])
+    dt = 1e-6
+    v = dc / (2000 * dt)
+    deck = make_deck(material=SOFT, radius=R, count=1, box=(0.1, 0.1, 0.1), restitution=1.0, friction=0.0,
+                     surface_energy=GAMMA, skin=0.5, walls=(support == "wall"), wall_restitution=1.0)
+    if support == "wall":
+        sim = make_simulation(deck, np.array([[0.05, 0.05, R - dc]]), np.array([R]), vel=np.array([[0.0, 0.0, v]]))
+        gap = lambda s: R - s.state.pos[0, 2]
+    else:
+        c = np.array([0.05, 0.05, 0.05])
+        p = c + [0.0, 0.0, rb + R - dc]
+        sim = make_simulation(deck, np.array([p]), np.array([R]), vel=np.array([[0.0, 0.0, v]]),
+                              bodies=[dict(pos=c, vel=np.zeros(3), radius=rb, material=0)])
+        sim.state.binvm[0] = 0.0
+        sim.state.binvI[0] = 0.0
+        gap = lambda s: rb + R - float(np.linalg.norm(s.state.pos[0] - s.state.bpos[0]))
+    sim.state.invm[0] = 0.0
+    sim.state.invI[0] = 0.0
+    sim.set_dt(dt)
+    ds, fs = [], []
+    for _ in range(4200):
+        sim.advance(1)
+        ds.append(gap(sim))
+        fs.append(float(sim.state.frc[0, 2]))                # the force on the grain, up: repulsive
+    ds, fs = np.array(ds), np.array(fs)
+    last = np.flatnonzero(fs != 0.0)[-1]
+    assert last < len(fs) - 100 and np.all(fs[last + 1:] == 0.0), "it broke"
+    assert -fs.min() == pytest.approx(cf["Fc"], rel=1e-6), "pull-off force 3/2 pi gamma R*"
+    assert ds[last] >= cf["d_c"] and ds[last + 1] < cf["d_c"], "breaks where the overlap passes d_c"
+    sel = slice(0, last - 50)
+    assert np.allclose(fs[sel], jkr_force_at(ds[sel], reff, est, GAMMA), rtol=1e-7, atol=1e-9 * cf["Fc"])
+
+
 def _collide(v, dt_steps=10000, t_max_contacts=20.0):
     """A free head-on pair closing at v (no dashpot, no friction): the final relative speed and
     the energies; sticks: whether the contact held to the end."""
