@@ -11,6 +11,7 @@ its own (cratersim_<hash of its path>: its kernels keep their own cache entries,
     python bench/ab_inproc.py /tmp/base . --tile 0.4    # the bed's lowest 10,000 grains
     python bench/ab_inproc.py . .                       # A/A: the method's own bias
     python bench/ab_inproc.py . . --rolling 0.2         # the cost of contact.rolling_friction = 0.2
+    python bench/ab_inproc.py . . --surface-energy 0.1  # the cost of contact.surface_energy = 0.1 J/m^2
 
 Run the A/A once beside an A/B: with two beds in memory the second built ran 0-4 % slower in
 A/A runs on this host (2026-12-18), so a ratio within that of 1 is no difference.
@@ -61,6 +62,8 @@ def main(argv=None) -> int:
     ap.add_argument("--bed", type=Path, default=DEFAULT_BED, help="LAMMPS data file of a settled bed")
     ap.add_argument("--rolling", type=float, default=None,
                     help="contact.rolling_friction of the new tree's bed (the base's keeps the default)")
+    ap.add_argument("--surface-energy", type=float, default=None,
+                    help="contact.surface_energy (J/m^2) of the new tree's bed (the base's keeps the default)")
     args = ap.parse_args(argv)
     if not args.bed.exists():
         print(f"no bed at {args.bed} (../shared/peers/ beside the checkout)", file=sys.stderr)
@@ -77,6 +80,8 @@ def main(argv=None) -> int:
     for key, tree in (("base", args.base), ("new", args.new)):
         load_tree(tree, names[key])
     kw = {"new": {} if args.rolling is None else {"rolling": args.rolling}, "base": {}}
+    if args.surface_energy is not None:
+        kw["new"]["surface_energy"] = args.surface_energy
     sims = {key: build(bed, tile, package=names[key], **kw[key]) for key in ("base", "new")}
     for sim in sims.values():
         if args.threads == 1:

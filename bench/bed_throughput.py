@@ -56,11 +56,12 @@ def read_lammps_data(path):
 
 
 def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package="cratersim", friction_cap=None,
-              skin=0.3, adaptive=None, rolling=None):
+              skin=0.3, adaptive=None, rolling=None, surface_energy=None):
     """The peers' bed constants; friction_cap: contact.friction_cap ("normal": the peers' Coulomb
     limit), None: the deck's default (and a tree from before the key, for ab_inproc.py); skin:
     neighbour.skin (0.3: the peers' 0.3 mm); adaptive: neighbour.adaptive (None: the default);
-    rolling: contact.rolling_friction (None: the default, and a tree from before the key)."""
+    rolling: contact.rolling_friction (None: the default, and a tree from before the key);
+    surface_energy: contact.surface_energy (likewise)."""
     validate = importlib.import_module(package + ".deck").validate
     mu = 0.5 if friction else 0.0
     contact = {"restitution": 0.4, "friction": mu}
@@ -68,6 +69,8 @@ def make_deck(L, friction=True, gravity=True, walls=True, dt=1.7845e-7, package=
         contact["friction_cap"] = friction_cap
     if rolling is not None:
         contact["rolling_friction"] = rolling
+    if surface_energy is not None:
+        contact["surface_energy"] = surface_energy
     neighbour = {"skin": skin}
     if adaptive is not None:
         neighbour["adaptive"] = adaptive
