@@ -14,6 +14,12 @@ from ..io.files import write_checkpoint
 from ..parallel import stepper
 
 
+def wall_time(p: dict) -> float:
+    """Seconds of wall time the stage has run, over its restarts (not the time between them)."""
+    now = _time.time()
+    return float(p.get("wall_elapsed") or 0.0) + now - (p.get("wall_start") or now)
+
+
 class Runner:
     """Advance a Simulation to target times, firing observers on their schedules.
 
@@ -43,6 +49,8 @@ class Runner:
         self.p.setdefault("next_ckpt", self.ckpt_dt if self.ckpt_dt > 0 else math.inf)
         self.p.setdefault("energy_ref", None)
         self.p.setdefault("wall_elapsed", 0.0)
+        if self.p.get("wall_start") is None:  # resumed: this process's wall clock counts from here
+            self.p["wall_start"] = _time.time()
         self.p.setdefault("steps_run", 0)
         self.hooks = []  # (name, interval, callable(runner)) fired on their own schedule
         self.extra = None  # callable -> dict of arrays saved in checkpoints
@@ -143,6 +151,8 @@ class Runner:
 
     def checkpoint(self):
         prog = dict(self.p)
+        # the wall time run so far, over every process of the run; a resume counts on from it
+        prog["wall_elapsed"], prog["wall_start"] = wall_time(self.p), None
         if self.out is not None:
             self.out.f.flush()
             prog["out_counts"] = self.out.counts()

@@ -31,7 +31,7 @@ from ..physics.timestep import time_step
 from ..scene import grain_radii, initial_positions, make_simulation
 from ..solver import Simulation, dot
 from ..parallel.comm import is_writer
-from .common import Runner
+from .common import Runner, wall_time
 
 
 def plan(deck):
@@ -223,7 +223,7 @@ def _finish(sim, out, p, deck, console, ckpt):
     for k in list(g.keys()):
         del g[k]
     save_state(g, sim)
-    wall = _time.time() - p.get("wall_start", _time.time())
+    wall = wall_time(p)
     out.attrs(None, complete=True, wall_time=wall, steps=sim.step, final_time=sim.time)
     out.close()
     if ckpt.exists() and is_writer():

@@ -31,7 +31,7 @@ from ..physics.timestep import adaptive_limits, follows_flow, time_step
 from ..scene import make_simulation
 from ..solver import Simulation
 from ..parallel.comm import is_writer
-from .common import Runner
+from .common import Runner, wall_time
 
 
 def _bed_info(path):
@@ -383,7 +383,7 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
     err = float((tot[-1] - tot[0]) / ke0) if len(tot) else float("nan")
     g2 = out.f.require_group("state")
     save_state(g2, sim)
-    wall = _time.time() - progress.get("wall_start", _time.time())
+    wall = wall_time(progress)
     out.attrs(None, complete=True, wall_time=wall, steps=sim.step, final_time=sim.time, energy_error=err)
     nej = int(np.sum(~np.isnan(ej["launch_time"])))
     pg = out.f["projectile"] if "projectile" in out.f else {}

@@ -161,6 +161,21 @@ def test_deposit_restart_is_bitwise_identical(tmp_path, tiny_bed_deck, method, f
         assert np.array_equal(f["energy/total"][...], g["energy/total"][...])
 
 
+def test_wall_time_leaves_out_the_time_between_restarts(tmp_path, tiny_bed_deck):
+    """The file's wall_time is the run's own: a stop and a restart 5 s later add nothing."""
+    part = tmp_path / "part.h5"
+    t0 = time.time()
+    r = run("deposit", tiny_bed_deck, "-o", part, "-q", "--until", "0.002")
+    assert r.returncode == 0, r.stdout + r.stderr
+    time.sleep(5.0)
+    r = run("restart", Path(str(part) + ".ckpt"), "-q")
+    assert r.returncode == 0, r.stdout + r.stderr
+    elapsed = time.time() - t0
+    with h5py.File(part) as f:
+        wall = float(f.attrs["wall_time"])
+    assert 0.0 < wall < elapsed - 5.0, (wall, elapsed)
+
+
 def test_outputs_are_not_overwritten(tmp_path, tiny_bed_deck):
     out = tmp_path / "bed.h5"
     out.write_bytes(b"precious")
