@@ -57,10 +57,10 @@ for thr in (1, 2):
         pairs(False)
     def kd():
         integrate(K.KICK_DRIFT, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
-                    True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
+                    True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2, fp, ip)
     def kk():
         integrate(K.KICK, s.pos, s.vel, s.omg, s.dv, s.dw, s.frc, s.trq, s.invm, s.invI, s.xref, 0.0, True,
-                    True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2)
+                    True, s.wslot, s.fdw, s.tdw, s.acc, s.disp2, fp, ip)
     def whole():
         sim._advance(STEPS)  # a chunk of steps, as runs make them (the closing kick fuses with the next step)
     res = {}

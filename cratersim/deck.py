@@ -31,6 +31,9 @@ class Material(_M):
 class Box(_M):
     size: tuple[float, float, float] = Field(description="box edge lengths Lx, Ly, Lz (m); floor at z=0")
     lid: bool = Field(False, description="a wall at z = Lz as well")
+    periodic: list[str] = Field(default_factory=list, description="periodic sides: \"x\", \"y\" or both; a grain leaving one "
+                                                     "side enters the other, contacts act across the seam, and "
+                                                     "those sides have no walls")
 
     @field_validator("size")
     @classmethod
@@ -38,6 +41,21 @@ class Box(_M):
         if any(x <= 0 for x in v):
             raise ValueError("every box edge must be > 0 m")
         return v
+
+    @field_validator("periodic", mode="before")
+    @classmethod
+    def _axes(cls, v):
+        if isinstance(v, str):
+            v = [v]
+        if not isinstance(v, (list, tuple)) or not all(isinstance(a, str) for a in v):
+            raise ValueError(f"box.periodic = {v!r}: give a list of axes, \"x\", \"y\" or both (e.g. [\"x\", \"y\"])")
+        bad = [a for a in v if a not in ("x", "y")]
+        if bad:
+            raise ValueError(f"box.periodic = {list(v)}: {bad[0]!r} is not a periodic axis; allowed \"x\" and \"y\" "
+                             f"(the floor is always a wall, the top open or the lid)")
+        if len(set(v)) != len(v):
+            raise ValueError(f"box.periodic = {list(v)}: an axis is given twice; give each of \"x\", \"y\" once")
+        return sorted(v)
 
 
 class Sieve(_M):

@@ -38,6 +38,19 @@ def rolling(deck, tables: Tables) -> bool:
                 or (deck.walls.enabled and np.any(tables.alphw[:, K.ALPHA_ROLLING] > 0)))
 
 
+def wall_mask(deck) -> int:
+    """ip[IP_WALLS]: the enabled walls' bits (floor, sides, lid), less the sides of the periodic axes,
+    and those axes' bits (kernels.PERIODIC_X, PERIODIC_Y; box.periodic)."""
+    mask = 0
+    if deck.walls.enabled:
+        mask = 0b11111 | (0b100000 if deck.box.lid else 0)
+    for a in deck.box.periodic:
+        ax = "xy".index(a)
+        mask &= ~(0b11 << (2 * ax))
+        mask |= K.PERIODIC_X << ax
+    return mask
+
+
 class Simulation:
     """Grains (+ large bodies) in a box, advanced by compiled kernels in chunks of steps."""
 
@@ -68,10 +81,7 @@ class Simulation:
         self.ip[K.IP_NX:K.IP_NZ + 1] = self.grid
         self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap, roll)
         self.ip[K.IP_GRAVITY] = int(deck.gravity.g > 0)
-        mask = 0
-        if deck.walls.enabled:
-            mask = 0b11111 | (0b100000 if deck.box.lid else 0)
-        self.ip[K.IP_WALLS] = mask
+        self.ip[K.IP_WALLS] = wall_mask(deck)
         self.ip[K.IP_REBUILD] = 1
         self.info = np.zeros(2)
         self.step = 0
@@ -274,7 +284,7 @@ class Simulation:
     def contacts_per_grain(self) -> np.ndarray:
         s = self.state
         c = np.zeros(s.n, np.int64)
-        K.contacts_per_grain(s.pos, s.rad, s.nstart, s.nj, c)
+        K.contacts_per_grain(s.pos, s.rad, s.nstart, s.nj, c, self.fp, self.ip)
         out = np.empty_like(c)
         out[s.pid] = c
         return out

@@ -28,6 +28,10 @@ Conventions
   With rolling resistance (the FRICTION_ROLLING bit of the friction code) every history (pairs,
   walls, bodies) has 3 more columns, the rolling spring's rotation (contact._rolling).
 * Walls: up to 6 axis planes (x-,x+,y-,y+,z-,z+), history per particle and wall.
+* Periodic sides (box.periodic, the PERIODIC_X / PERIODIC_Y bits of ip[IP_WALLS], whose wall planes
+  are then off): the drift wraps grains into the box, the cells of those axes tile the period
+  and the list's stencil wraps across it, and every distance (pairs, walls' neighbours, bodies,
+  energies) is the nearest image's (periodic.py).  With no periodic axis no image is taken.
 * Large bodies (the projectile) are not binned; each keeps a candidate list of grains.
 
 The parameter arrays: `ip` (int) and `fp_` (float), whose slots jit.py names (IP_*, FP_*, with
@@ -40,7 +44,7 @@ from .jit import (JIT, JITF, _without_nrt, _cycles, OK, LIST_FULL, CAND_FULL, BA
     CROSS_FULL, WALL_FULL, DT_CHANGE, NFP, NIP, FP_DT, FP_G, FP_SKIN, FP_CELL, FP_ORIGIN, FP_LX, FP_LY,
     FP_LZ, FP_MAX_OVERLAP, FP_ONE_MATERIAL, FP_SKIN_DECK, FP_DT_MAX, FP_P_GRAIN, FP_P_WALL, FP_P_BODY,
     FP_DT_NEXT, IP_NX, IP_NY, IP_NZ, IP_FRICTION, IP_GRAVITY, IP_WALLS, IP_FLAGS, IP_REBUILDS, IP_REBUILD,
-    IP_NEED, IP_SLOW_AXIS, IP_SINCE_BUILD, IP_SINCE_DT, ALPHA_NORMAL, ALPHA_PAPER, ALPHA_TANGENT,
+    IP_NEED, IP_SLOW_AXIS, IP_SINCE_BUILD, IP_SINCE_DT, WALL_BITS, PERIODIC_X, PERIODIC_Y, ALPHA_NORMAL, ALPHA_PAPER, ALPHA_TANGENT,
     ALPHA_ROLLING, FRICTION_OFF, FRICTION_CAP_ELASTIC, FRICTION_CAP_TOTAL, FRICTION_CAP, FRICTION_ROLLING,
     PACKAGE_STAMP)  # noqa: F401
 from .contact import (_hertz, _rolling, _contact_py, _contact_inline, _contact)  # noqa: F401
@@ -51,6 +55,7 @@ from .cells import (CUT_SWITCH, cell_axes, _slab, _cell_of, slowest_axis, bin_pa
 from .pairs import (BATCH, BST, NGF, NOF, NOF_BASE, _gather, _put_lane, _peek_history, _take_history, _one_material,
     _lanes, _batch, _xflush, _cross_eval, _flush, _pair_block, pair_forces)  # noqa: F401
 from .walls import (_wall_slots)  # noqa: F401
+from .periodic import (_image, _image_any, _wrap)  # noqa: F401
 from .bodies import (body_forces, _kick_bodies)  # noqa: F401
 from .integrator import (KICK_DRIFT, KICK_KICK_DRIFT, KICK, integrate, _max_of, DT_EVERY, DT_GROW, DT_HYST,
     DT_VFLOOR, dt_rule, _closing)  # noqa: F401

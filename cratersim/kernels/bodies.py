@@ -6,23 +6,34 @@ import math
 from numba import njit
 
 from .contact import _contact, _rolling
-from .jit import ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FRICTION_ROLLING, JIT, JITF, _without_nrt
+from .jit import (ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FP_LX, FP_LY, FRICTION_ROLLING, IP_WALLS, JIT, JITF,
+    PERIODIC_X, PERIODIC_Y, _without_nrt)
+from .periodic import _image_any
 
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def body_forces(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat,
-                bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, fric, bovl):
+                bstart, bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dt, fric, bovl, fp_, ip):
     """Body-grain contacts: one slot per candidate; summed serially afterwards (in advance).
     With rolling resistance (jit.FRICTION_ROLLING) bt[k, 3:6] is the rolling torque M on the body
-    (-M on the grain; contact._rolling) and bhist[k, 3:6] its spring."""
+    (-M on the grain; contact._rolling) and bhist[k, 3:6] its spring.  On periodic axes
+    (box.periodic) a grain meets the body as its nearest image."""
     nb = bpos.shape[0]
     roll = (fric & FRICTION_ROLLING) != 0
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx = fp_[FP_LX]
+    Ly = fp_[FP_LY]
     for b in range(nb):
         for k in range(bstart[b], bstart[b + 1]):
             i = bcand[k]
             dx = bpos[b, 0] - pos[i, 0]
             dy = bpos[b, 1] - pos[i, 1]
             dz = bpos[b, 2] - pos[i, 2]
+            if perx:
+                dx = _image_any(dx, Lx)
+            if pery:
+                dy = _image_any(dy, Ly)
             ri = rad[i]
             rb = brad[b]
             rs = ri + rb

@@ -8,7 +8,9 @@ from numba import njit, prange
 
 from .blocks import _cross_slots
 from .jit import (FRICTION_ROLLING, CAND_FULL, CROSS_FULL, FP_CELL, FP_LX, FP_LY, FP_LZ, FP_ONE_MATERIAL, FP_ORIGIN,
-    FP_SKIN, IP_FLAGS, IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, WALL_FULL)
+    FP_SKIN, IP_FLAGS, IP_NEED, IP_REBUILDS, IP_SLOW_AXIS, IP_FRICTION, IP_WALLS, JIT, LIST_FULL, OK, PERIODIC_X,
+    PERIODIC_Y, WALL_FULL)
+from .periodic import _image, _image_any
 
 
 # ----------------------------------------------------------------------------------------
@@ -50,6 +52,50 @@ def _cell_of(x, y, z, ox, oy, oz, cs, nx, ny, nz):
     then x, then y (cell_axes: the caller passes the physical axes in that order).  Every
     neighbour cell of a cell lies within nz * (nx + 1) cells of it in memory."""
     return _slab(z, oz, cs, nz) + nz * (_slab(x, ox, cs, nx) + nx * _slab(y, oy, cs, ny))
+
+
+@njit(inline="always", **JIT)
+def _periodic(a, ip):
+    """Whether physical axis a (0 x, 1 y, 2 z) is periodic (box.periodic: x and y only)."""
+    return a < 2 and (ip[IP_WALLS] & (PERIODIC_X << a)) != 0
+
+
+@njit(inline="always", **JIT)
+def _slab_p(x, a, fp_, ip):
+    """The cell slab of coordinate x along periodic axis a: the axis's own cells, of width L / m
+    (they tile the period exactly), the slab taken modulo m (a grain a little outside the box
+    lies in the cell it enters across the seam)."""
+    m = ip[a]
+    return int(math.floor(x / (fp_[FP_LX + a] / m))) % m
+
+
+@njit(inline="always", **JIT)
+def _slab_a(x, a, o, cs, fp_, ip):
+    """The cell slab of x along axis a: periodic (_slab_p) or clamped (_slab)."""
+    if _periodic(a, ip):
+        return _slab_p(x, a, fp_, ip)
+    return _slab(x, o, cs, ip[a])
+
+
+@njit(inline="always", **JIT)
+def _stencil(c, m, per):
+    """The slabs next to slab c of m (c itself included), ascending and distinct: clipped at the
+    ends, or wrapped across a periodic axis.  Returns them and their count."""
+    if not per:
+        lo = max(c - 1, 0)
+        k = min(c + 2, m) - lo
+        return (lo, lo + 1, lo + 2), k
+    a = (c - 1) % m
+    b = (c + 1) % m
+    if m == 1:
+        return (0, 0, 0), 1
+    if m == 2:
+        return (0, 1, 1), 2
+    if c == 0:
+        return (0, 1, a), 3
+    if c == m - 1:
+        return (b, a, c), 3
+    return (a, c, b), 3
 
 
 @njit(**JIT)
@@ -98,10 +144,18 @@ def bin_particles(pos, pid, fp_, ip, cellid, cell_start, order):
     ncell = nf * nm * ns
     for c in range(ncell + 1):
         cell_start[c] = 0
-    for i in range(n):
-        c = _cell_of(pos[i, am], pos[i, a_s], pos[i, af], om, os_, of, cs, nm, ns, nf)
-        cellid[i] = c
-        cell_start[c + 1] += 1
+    if (ip[IP_WALLS] & (PERIODIC_X | PERIODIC_Y)) == 0:
+        for i in range(n):
+            c = _cell_of(pos[i, am], pos[i, a_s], pos[i, af], om, os_, of, cs, nm, ns, nf)
+            cellid[i] = c
+            cell_start[c + 1] += 1
+    else:
+        # periodic axes: their own cells (_slab_p), the same numbering
+        for i in range(n):
+            c = (_slab_a(pos[i, af], af, of, cs, fp_, ip)
+                 + nf * (_slab_a(pos[i, am], am, om, cs, fp_, ip) + nm * _slab_a(pos[i, a_s], a_s, os_, cs, fp_, ip)))
+            cellid[i] = c
+            cell_start[c + 1] += 1
     for c in range(ncell):
         cell_start[c + 1] += cell_start[c]
     # stable fill: order within a cell follows the current index
@@ -146,11 +200,19 @@ def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstar
       rows did not fit (they were counted, not all written: the caller searches again with
       fill = True);
     fill = True: the particles are sorted (order = identity) and chunk c writes the list
-      itself, out = nj, from nstart[first row of c]."""
+      itself, out = nj, from nstart[first row of c].
+    With periodic axes (box.periodic) the stencil wraps across them (_stencil: its cells still
+    ascending, so a row's entries still are) and the distances are the nearest images'."""
     n = pos.shape[0]
     af, am, a_s = cell_axes(ip[IP_SLOW_AXIS])
     nx, ny, nz = ip[am], ip[a_s], ip[af]  # the cell counts in index order (_cell_of)
     skin = fp_[FP_SKIN]
+    per = (ip[IP_WALLS] & (PERIODIC_X | PERIODIC_Y)) != 0
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx = fp_[FP_LX]
+    Ly = fp_[FP_LY]
+    pz_, px_, py_ = _periodic(af, ip), _periodic(am, ip), _periodic(a_s, ip)  # by index axis
     nc = over.shape[0]
     cap = out.shape[0]
     for c in prange(nc):
@@ -175,6 +237,29 @@ def scan_pairs(fill, pos, rad, order, cellid, cell_start, fp_, ip, counts, nstar
             zi = pos[i, 2]
             ri = rad[i]
             w0 = w
+            if per:
+                sy, ky = _stencil(cy, ny, py_)
+                sx, kx = _stencil(cx, nx, px_)
+                sz, kz = _stencil(cz, nz, pz_)
+                for qy in range(ky):
+                    for qx in range(kx):
+                        for qz in range(kz):
+                            cell = sz[qz] + nz * (sx[qx] + nx * sy[qy])
+                            for b in range(max(cell_start[cell], a + 1), cell_start[cell + 1]):
+                                j = np.uint64(b) if fill else np.uint64(order[b])
+                                ddx = pos[j, 0] - xi
+                                ddy = pos[j, 1] - yi
+                                ddz = pos[j, 2] - zi
+                                if perx:
+                                    ddx = _image(ddx, Lx)
+                                if pery:
+                                    ddy = _image(ddy, Ly)
+                                rc = ri + rad[j] + skin
+                                if w < wmax:
+                                    out[w] = b
+                                w += 1 if ddx * ddx + ddy * ddy + ddz * ddz < rc * rc else 0
+                counts[a] = w - w0
+                continue
             for y2 in range(max(cy - 1, 0), min(cy + 2, ny)):
                 for x2 in range(max(cx - 1, 0), min(cx + 2, nx)):
                     col = nz * (x2 + nx * y2)
@@ -303,6 +388,9 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
     n = pos.shape[0]
     fric = ip[IP_FRICTION] != 0
     roll = (ip[IP_FRICTION] & FRICTION_ROLLING) != 0  # the histories have 6 columns (3 more: the rolling spring)
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0  # box.periodic: body candidates by the nearest image
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx, Ly = fp_[FP_LX], fp_[FP_LY]
     if (ip[IP_FLAGS] & 1) == 0:
         # (under the MPI engine the axis stays the driver's: a rank's grains would choose
         # their own, and the order of the sums with it)
@@ -330,6 +418,10 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                 dx = pos[i, 0] - bpos[b, 0]
                 dy = pos[i, 1] - bpos[b, 1]
                 dz = pos[i, 2] - bpos[b, 2]
+                if perx:
+                    dx = _image_any(dx, Lx)
+                if pery:
+                    dy = _image_any(dy, Ly)
                 rc = brad[b] + rad[i] + skin
                 if own[i] != 0 and dx * dx + dy * dy + dz * dz < rc * rc:
                     ncand += 1
@@ -456,6 +548,10 @@ def rebuild(scan_pairs_, _copy_rows_, _permute_vec_, _permute_sca_, _permute_int
                 dx = pos[i, 0] - bpos[b, 0]
                 dy = pos[i, 1] - bpos[b, 1]
                 dz = pos[i, 2] - bpos[b, 2]
+                if perx:
+                    dx = _image_any(dx, Lx)
+                if pery:
+                    dy = _image_any(dy, Ly)
                 rc = brad[b] + rad[i] + skin
                 if own[i] != 0 and dx * dx + dy * dy + dz * dz < rc * rc:
                     bcand[w] = i

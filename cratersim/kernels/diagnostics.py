@@ -6,7 +6,22 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .jit import ALPHA_ROLLING, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_FRICTION, IP_WALLS, JIT, _without_nrt
+from .jit import (ALPHA_ROLLING, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_FRICTION, IP_WALLS, JIT, PERIODIC_X,
+    PERIODIC_Y, WALL_BITS, _without_nrt)
+from .periodic import _image, _image_any
+
+
+@njit(inline="always", **JIT)
+def _pair_d2(pos, i, j, fp_, ip):
+    """|x_j - x_i|^2, by the nearest image on periodic axes (box.periodic)."""
+    dx = pos[j, 0] - pos[i, 0]
+    dy = pos[j, 1] - pos[i, 1]
+    dz = pos[j, 2] - pos[i, 2]
+    if (ip[IP_WALLS] & PERIODIC_X) != 0:
+        dx = _image(dx, fp_[FP_LX])
+    if (ip[IP_WALLS] & PERIODIC_Y) != 0:
+        dy = _image(dy, fp_[FP_LY])
+    return dx ** 2 + dy ** 2 + dz ** 2
 
 
 @njit(parallel=True, **JIT)
@@ -42,7 +57,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
     for i in range(n):
         for k in range(nstart[i], nstart[i + 1]):
             j = nj[k]
-            d = math.sqrt((pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2)
+            d = math.sqrt(_pair_d2(pos, i, j, fp_, ip))
             dn = rad[i] + rad[j] - d
             if dn > 0.0:
                 cnt += 1
@@ -55,7 +70,7 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
                 if roll:
                     kr = 2.25 * 4.0 / 3.0 * e * math.sqrt(reff * dn) * (alph[mat[i], mat[j], ALPHA_ROLLING] * reff) ** 2
                     et += 0.5 * kr * (hist[k, 3] ** 2 + hist[k, 4] ** 2 + hist[k, 5] ** 2)
-    mask = ip[IP_WALLS]
+    mask = ip[IP_WALLS] & WALL_BITS
     L = (fp_[FP_LX], fp_[FP_LY], fp_[FP_LZ])
     cw = 0
     for i in range(n):
@@ -81,7 +96,13 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
     for b in range(bpos.shape[0]):
         for k in range(bstart[b], bstart[b + 1]):
             i = bcand[k]
-            d = math.sqrt((bpos[b, 0] - pos[i, 0]) ** 2 + (bpos[b, 1] - pos[i, 1]) ** 2 + (bpos[b, 2] - pos[i, 2]) ** 2)
+            bx = bpos[b, 0] - pos[i, 0]
+            by = bpos[b, 1] - pos[i, 1]
+            if (ip[IP_WALLS] & PERIODIC_X) != 0:
+                bx = _image_any(bx, fp_[FP_LX])
+            if (ip[IP_WALLS] & PERIODIC_Y) != 0:
+                by = _image_any(by, fp_[FP_LY])
+            d = math.sqrt(bx ** 2 + by ** 2 + (bpos[b, 2] - pos[i, 2]) ** 2)
             dn = rad[i] + brad[b] - d
             if dn > 0.0:
                 cb += 1
@@ -98,14 +119,15 @@ def elastic_energy(pos, rad, mat, nstart, nj, hist, wslot, whist, est, ktr, estw
 
 
 @njit(**JIT)
-def contacts_per_grain(pos, rad, nstart, nj, counts_out):
+def contacts_per_grain(pos, rad, nstart, nj, counts_out, fp_, ip):
+    """The touching listed pairs of each grain (by the nearest image on periodic axes)."""
     n = pos.shape[0]
     for i in range(n):
         counts_out[i] = 0
     for i in range(n):
         for k in range(nstart[i], nstart[i + 1]):
             j = nj[k]
-            d2 = (pos[j, 0] - pos[i, 0]) ** 2 + (pos[j, 1] - pos[i, 1]) ** 2 + (pos[j, 2] - pos[i, 2]) ** 2
+            d2 = _pair_d2(pos, i, j, fp_, ip)
             rs = rad[i] + rad[j]
             if d2 < rs * rs:
                 counts_out[i] += 1

@@ -6,7 +6,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .jit import FP_DT_MAX, FP_LX, FP_P_BODY, FP_P_GRAIN, FP_P_WALL, FP_SKIN, IP_WALLS, JIT
+from .jit import FP_DT_MAX, FP_LX, FP_LY, FP_P_BODY, FP_P_GRAIN, FP_P_WALL, FP_SKIN, IP_WALLS, JIT, PERIODIC_X, PERIODIC_Y, WALL_BITS
+from .periodic import _image, _image_any, _wrap
 
 
 KICK_DRIFT = 0   # integrate(): the opening half kick and the drift
@@ -16,16 +17,22 @@ KICK = 2         # the closing half kick alone
 
 @njit(parallel=True, **JIT, no_cpython_wrapper=True)
 def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, fric, walls, wslot, fdw, tdw, acc,
-              disp2):
+              disp2, fp_, ip):
     """Velocity Verlet's grain updates, one pass over the grains (one kernel for the three modes
     keeps the compile time down).  The closing kick also books the work of the walls'
     non-elastic force over the step, F . v dt with the full-step velocity.  The fused mode
     does the very operations of KICK then KICK_DRIFT (the force is the same), so results are
     bitwise those of the two passes.  Returns the largest squared displacement since the last
-    list build (inf for a non-finite one; 0 in KICK mode)."""
+    list build (inf for a non-finite one; 0 in KICK mode).  On a periodic axis (box.periodic) the
+    drift wraps a grain that left the box back in across the seam, and its displacement is the
+    nearest image's (the list's reference positions xref stay where the build took them)."""
     n = pos.shape[0]
     h = 0.5 * dt
     mx = 0.0
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx = fp_[FP_LX]
+    Ly = fp_[FP_LY]
     for i in prange(n):
         u = np.uint64(i)  # (unsigned: see pair_forces)
         a = h * invm[u]
@@ -65,6 +72,12 @@ def integrate(mode, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, fric,
             dx = pos[u, 0] - xref[u, 0]
             dy = pos[u, 1] - xref[u, 1]
             dz = pos[u, 2] - xref[u, 2]
+            if perx:
+                pos[u, 0] = _wrap(pos[u, 0], Lx)
+                dx = _image(dx, Lx)
+            if pery:
+                pos[u, 1] = _wrap(pos[u, 1], Ly)
+                dy = _image(dy, Ly)
             d2 = dx * dx + dy * dy + dz * dz
             if not (d2 <= 1e300):
                 d2 = np.inf  # NaN or overflow: caught by the guard before any binning
@@ -123,6 +136,10 @@ def _closing(pos, vel, rad, nstart, nj, wnum, wgrain, bpos, bvel, brad, bstart, 
     Max is order independent: the parallel reductions give the same value on any thread count."""
     n = pos.shape[0]
     vg = 0.0
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0  # box.periodic: distances to the nearest image
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx = fp_[FP_LX]
+    Ly = fp_[FP_LY]
     for i in prange(n):
         u = np.uint64(i)  # (unsigned: see pair_forces)
         c = 0.0
@@ -131,11 +148,15 @@ def _closing(pos, vel, rad, nstart, nj, wnum, wgrain, bpos, bvel, brad, bstart, 
             dx = pos[j, 0] - pos[u, 0]
             dy = pos[j, 1] - pos[u, 1]
             dz = pos[j, 2] - pos[u, 2]
+            if perx:
+                dx = _image(dx, Lx)
+            if pery:
+                dy = _image(dy, Ly)
             w = (vel[u, 0] - vel[j, 0]) * dx + (vel[u, 1] - vel[j, 1]) * dy + (vel[u, 2] - vel[j, 2]) * dz
             if w > 0.0:
                 c = max(c, w / math.sqrt(dx * dx + dy * dy + dz * dz))
         vg = max(vg, c)
-    mask = ip[IP_WALLS]
+    mask = ip[IP_WALLS] & WALL_BITS
     vw = 0.0
     if mask != 0:
         reach = fp_[FP_SKIN]
@@ -157,6 +178,10 @@ def _closing(pos, vel, rad, nstart, nj, wnum, wgrain, bpos, bvel, brad, bstart, 
             dx = bpos[b, 0] - pos[gi, 0]
             dy = bpos[b, 1] - pos[gi, 1]
             dz = bpos[b, 2] - pos[gi, 2]
+            if perx:
+                dx = _image_any(dx, Lx)
+            if pery:
+                dy = _image_any(dy, Ly)
             w = (vel[gi, 0] - bvel[b, 0]) * dx + (vel[gi, 1] - bvel[b, 1]) * dy + (vel[gi, 2] - bvel[b, 2]) * dz
             if w > 0.0:
                 vb = max(vb, w / math.sqrt(dx * dx + dy * dy + dz * dz))

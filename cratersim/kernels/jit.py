@@ -89,7 +89,8 @@ IP_NY = 1
 IP_NZ = 2
 IP_FRICTION = 3      # the friction code (FRICTION_*): 0 off; else tangential springs and torques
 IP_GRAVITY = 4       # gravity on
-IP_WALLS = 5         # the enabled walls' mask bits (x-, x+, y-, y+, floor, lid)
+IP_WALLS = 5         # the enabled walls' mask bits (x-, x+, y-, y+, floor, lid: WALL_BITS), and the
+                     # periodic axes' bits beside them (PERIODIC_X, PERIODIC_Y: box.periodic)
 IP_FLAGS = 6         # & 1: MPI ghosts, lists rebuilt only when IP_REBUILD is set; & 2: one thread
 IP_REBUILDS = 7      # list builds so far (a counter)
 IP_REBUILD = 8       # build the lists at the next step
@@ -97,6 +98,13 @@ IP_NEED = 9          # the capacity a LIST_FULL / CAND_FULL / CROSS_FULL / WALL_
 IP_SLOW_AXIS = 10    # the cells' slowest axis (cell_axes)
 IP_SINCE_BUILD = 11  # steps since the last list build (the adaptive skin's counter)
 IP_SINCE_DT = 12     # steps since the adaptive time step last looked (DT_EVERY)
+
+# the bits of ip[IP_WALLS]: the six wall planes (bit w for wall w), and the periodic sides
+# (box.periodic: grains leaving one side enter the other, contacts across the seam by the nearest
+# image, no wall planes on those sides); none set: every kernel takes its path without images
+WALL_BITS = 63
+PERIODIC_X = 64
+PERIODIC_Y = 128
 
 # the damping multipliers of a material pair, alph[a, b, k] (and alphw[a, k]: a grain and the walls)
 ALPHA_NORMAL = 0     # the normal dashpot's multiplier (physics.contact.damping_alpha)

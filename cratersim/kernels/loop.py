@@ -12,7 +12,7 @@ from .cells import (SKIN_LONG, SKIN_MIN, SKIN_SHORT, SKIN_STEP, _copy_rows, _per
 from .integrator import DT_EVERY, KICK, KICK_DRIFT, KICK_KICK_DRIFT, _closing, _max_of, dt_rule, integrate
 from .jit import (BAD_VALUE, DT_CHANGE, FP_DT, FP_DT_MAX, FP_DT_NEXT, FP_G, FP_MAX_OVERLAP, FP_ONE_MATERIAL,
     FP_SKIN, FP_SKIN_DECK, FRICTION_ROLLING, IP_FLAGS, IP_GRAVITY, IP_REBUILD, IP_SINCE_BUILD, IP_SINCE_DT, IP_FRICTION,
-    IP_WALLS, JIT, OK, OVERLAP, _without_nrt)
+    IP_WALLS, JIT, OK, OVERLAP, WALL_BITS, _without_nrt)
 from .pairs import _cross_eval, _pair_block, pair_forces
 from .walls import _wall_slots
 
@@ -77,14 +77,14 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
     priming = resume == 2
     done = 0
     status = OK  # one exit (the loop breaks with a status)
-    walls = ip[IP_WALLS] != 0
+    walls = (ip[IP_WALLS] & WALL_BITS) != 0
     owed = False  # the closing half kick of the previous step, fused into this step's first pass
     while done < nsteps or priming:
         if priming:
             mdisp = 0.0
         elif resume == 0:
             mdisp = integrate_(KICK_KICK_DRIFT if owed else KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI,
-                              xref, dt, fric, walls, wslot, fdw, tdw, acc, disp2)
+                              xref, dt, fric, walls, wslot, fdw, tdw, acc, disp2, fp_, ip)
             if owed:
                 _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, fric)
             for b in range(nb):
@@ -164,7 +164,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
                          fric, g, (ip[IP_FLAGS] & 1) != 0, direct, one, wnum, wgrain, whist, fdw, tdw, fp_, ip, estw, ktrw, alphw, muw)
         if nb > 0:
             body_forces_(pos, vel, omg, dv, dw, rad, mass, mat, bpos, bvel, bomg, bdv, bdw, brad, bmass, bmat, bstart,
-                        bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, fric, bovl)
+                        bcand, bhist, bf, bt, bdis, est, ktr, alph, mu, dtf, fric, bovl, fp_, ip)
             for b in range(nb):
                 bfrc[b, 0] = 0.0
                 bfrc[b, 1] = 0.0
@@ -236,7 +236,7 @@ def advance(nsteps, resume, integrate_, rebuild_, pair_forces_, body_forces_, _m
         # (a mode of plain int type, as in the call above, not a literal)
         closing = KICK if done > 0 else KICK_DRIFT
         integrate_(closing, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, fric, walls, wslot, fdw, tdw,
-                  acc, disp2)
+                  acc, disp2, fp_, ip)
         _kick_bodies_(bvel, bomg, bfrc, btrq, binvm, binvI, dt, fric)
         if m > lim or not (m == m):
             for i in range(pos.shape[0]):

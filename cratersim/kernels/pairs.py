@@ -9,7 +9,8 @@ from numba import njit, prange
 from .blocks import BALANCE_STEPS, _balance, _block_rows
 from .contact import _hertz, _rolling
 from .jit import (ALPHA_NORMAL, ALPHA_ROLLING, ALPHA_TANGENT, FP_LX, FP_LY, FP_LZ, FRICTION_ROLLING, IP_WALLS, JITF,
-    _cycles, _without_nrt)
+    PERIODIC_X, PERIODIC_Y, WALL_BITS, _cycles, _without_nrt)
+from .periodic import _image
 
 
 # ----------------------------------------------------------------------------------------
@@ -346,12 +347,16 @@ def _xflush(m, G, O, E, xc, dt, fric):
 
 @njit(**_without_nrt(), **JITF, no_cpython_wrapper=True)
 def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr, alph, mu, dt,
-                fric, one):
+                fric, one, fp_, ip):
     """The cross pairs of slots s0..s1-1 (their j in this row block, their row i in an earlier
     one) into their slots of xc (column 10 = -1: the pair does not touch), in batches, for the
     block's column sums (pair_forces).  The row's block evaluates the same pairs from the same
     inputs with the same code for its row sums, so the two agree to the bit."""
     roll = (fric & FRICTION_ROLLING) != 0
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0  # box.periodic: the nearest image's distance (periodic._image)
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx = fp_[FP_LX]
+    Ly = fp_[FP_LY]
     m = np.int64(0)  # not a literal 0: numba would compile the batch kernels for it too
     for s in range(s0, s1):
         # every slot is written to lane m, which the next one overwrites if the pair does
@@ -363,6 +368,10 @@ def _cross_eval(s0, s1, G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist
         dx = pos[j, 0] - pos[i, 0]
         dy = pos[j, 1] - pos[i, 1]
         dz = pos[j, 2] - pos[i, 2]
+        if perx:
+            dx = _image(dx, Lx)
+        if pery:
+            dy = _image(dy, Ly)
         rs = rad[i] + rad[j]
         ul = np.uint64(m)
         _put_lane(G, E, ul, dx, dy, dz, s, i, j)
@@ -507,7 +516,7 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     if not direct:
         # the cross pairs into this block's columns (rows of earlier blocks) into their slots
         _cross_eval_(trs[lo], trs[hi], G, O, E, pos, vel, omg, dv, dw, rad, mass, mat, nj, hist, xk, xr, xc, est, ktr,
-                    alph, mu, dt, fric, one)
+                    alph, mu, dt, fric, one, fp_, ip)
     for j in range(lo, hi):
         fx = 0.0
         fy = 0.0
@@ -543,6 +552,10 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     # negative one counts from the end), an unsigned one goes straight to the address
     nl = np.int64(0)  # lanes (touching pairs) since the last flush (np.int64: see _cross_eval)
     cur = lo  # the first row without its total
+    perx = (ip[IP_WALLS] & PERIODIC_X) != 0  # box.periodic: the nearest image's distance (periodic._image)
+    pery = (ip[IP_WALLS] & PERIODIC_Y) != 0
+    Lx = fp_[FP_LX]
+    Ly = fp_[FP_LY]
     for i in range(lo, hi):
         ui = np.uint64(i)
         xi = pos[ui, 0]
@@ -561,6 +574,10 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
             dx = pos[uj, 0] - xi
             dy = pos[uj, 1] - yi
             dz = pos[uj, 2] - zi
+            if perx:
+                dx = _image(dx, Lx)
+            if pery:
+                dy = _image(dy, Ly)
             rs = ri + rad[uj]
             ul = np.uint64(nl)
             _put_lane(G, E, ul, dx, dy, dz, -1 if j >= hi else k, i, j)
@@ -579,10 +596,10 @@ def _pair_block(_cross_eval_, _wall_slots_, lo, hi, G, O, E, R, pos, vel, omg, d
     _flush(nl, cur, hi, G, O, E, R, hist, own, mass, colf, colt, frc, trq, acc, ovl, dt, g, fric, ghosts)
     # the rows' forces are complete: their wall contacts (the slots of grains lo..hi-1, in
     # grain order), then the block's largest overlap
-    if ip[IP_WALLS] != 0:
+    if (ip[IP_WALLS] & WALL_BITS) != 0:
         nw = wnum[0]
         _wall_slots_(np.searchsorted(wgrain[:nw], lo), np.searchsorted(wgrain[:nw], hi), pos, vel, omg, dv, dw,
-                    frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[IP_WALLS], fp_[FP_LX], fp_[FP_LY], fp_[FP_LZ], estw,
+                    frc, trq, rad, mass, mat, wgrain, whist, fdw, tdw, ovl, ip[IP_WALLS] & WALL_BITS, fp_[FP_LX], fp_[FP_LY], fp_[FP_LZ], estw,
                     ktrw, alphw, muw, dt, fric)
     mb = 0.0
     for i in range(lo, hi):

@@ -5,7 +5,9 @@ cut: each brick is a full-height column.  For P ranks, (px, py) with px * py = P
 minimise the area of the internal cuts, (px - 1) Ly + (py - 1) Lx (times the height): P = 2
 cuts the longer side into two slabs, P = 4 on a square box gives 2 x 2 bricks.  A grain
 belongs to the brick that holds its centre; grains outside the box (ejecta of a wall-less
-box) belong to the nearest brick.  rank = ix + px * iy.
+box) belong to the nearest brick.  rank = ix + px * iy.  Across a periodic side (box.periodic)
+the bricks at the two ends are neighbours, and distances to a brick are taken the short way
+round (the grains are wrapped into the box there).
 """
 from __future__ import annotations
 
@@ -27,9 +29,10 @@ def choose_grid(P: int, Lx: float, Ly: float) -> tuple[int, int]:
 
 
 class Decomposition:
-    def __init__(self, L, P: int):
+    def __init__(self, L, P: int, periodic=()):
         self.L = np.asarray(L, dtype=np.float64)
         self.P = int(P)
+        self.periodic = ("x" in periodic, "y" in periodic)
         self.px, self.py = choose_grid(self.P, float(self.L[0]), float(self.L[1]))
         self.wx = self.L[0] / self.px
         self.wy = self.L[1] / self.py
@@ -56,21 +59,32 @@ class Decomposition:
         """The brick, with the outermost sides open (grains beyond the box belong to it)."""
         x0, x1, y0, y1 = self.bounds(rank)
         ix, iy = self.index(rank)
-        if ix == 0:
+        px, py = self.periodic
+        if ix == 0 and not px:
             x0 = -np.inf
-        if ix == self.px - 1:
+        if ix == self.px - 1 and not px:
             x1 = np.inf
-        if iy == 0:
+        if iy == 0 and not py:
             y0 = -np.inf
-        if iy == self.py - 1:
+        if iy == self.py - 1 and not py:
             y1 = np.inf
         return x0, x1, y0, y1
+
+    def _gap(self, a, lo, hi, axis):
+        """Distance of coordinates a from [lo, hi] along an axis (0 inside): the short way round on a
+        periodic one."""
+        d = np.maximum(np.maximum(lo - a, a - hi), 0.0)
+        if self.periodic[axis]:
+            L = self.L[axis]
+            for s in (-L, L):
+                d = np.minimum(d, np.maximum(np.maximum(lo - (a + s), (a + s) - hi), 0.0))
+        return d
 
     def near(self, pos: np.ndarray, rank: int, width: float) -> np.ndarray:
         """Grains within `width` (horizontal distance) of rank's brick, or inside it."""
         x0, x1, y0, y1 = self._extended(rank)
-        dx = np.maximum(np.maximum(x0 - pos[:, 0], pos[:, 0] - x1), 0.0)
-        dy = np.maximum(np.maximum(y0 - pos[:, 1], pos[:, 1] - y1), 0.0)
+        dx = self._gap(pos[:, 0], x0, x1, 0)
+        dy = self._gap(pos[:, 1], y0, y1, 1)
         return dx * dx + dy * dy < width * width
 
     def neighbours(self, rank: int, width: float) -> list[int]:
@@ -83,6 +97,12 @@ class Decomposition:
             a0, a1, b0, b1 = self.bounds(r)
             gx = max(a0 - x1, x0 - a1, 0.0)
             gy = max(b0 - y1, y0 - b1, 0.0)
+            if self.periodic[0]:
+                gx = min(gx, max(a0 + self.L[0] - x1, x0 - (a1 + self.L[0]), 0.0),
+                         max(a0 - self.L[0] - x1, x0 - (a1 - self.L[0]), 0.0))
+            if self.periodic[1]:
+                gy = min(gy, max(b0 + self.L[1] - y1, y0 - (b1 + self.L[1]), 0.0),
+                         max(b0 - self.L[1] - y1, y0 - (b1 - self.L[1]), 0.0))
             if gx * gx + gy * gy < width * width:
                 out.append(r)
         return out

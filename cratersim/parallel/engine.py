@@ -216,7 +216,7 @@ class Engine:
         self.nb = g.nb
         self.tangent = g.tangent
         self.roll = g.roll
-        self.dec = Decomposition(sim.deck.box.size, comm.size)
+        self.dec = Decomposition(sim.deck.box.size, comm.size, sim.deck.box.periodic)
         self.rank = comm.rank
         self.fp = sim.fp.copy()
         self.ip = sim.ip.copy()

@@ -17,6 +17,7 @@ from ..errors import DeckError
 def load_runnable(path: str | Path, overrides: list[str] | None = None) -> tuple[Deck, str]:
     """:func:`cratersim.deck.load_deck_any`, then a bed deck's physical refusals."""
     deck, text = load_deck_any(path, overrides)
+    refuse_periodic(deck)
     if deck.impact is None:
         refuse_unrunnable_bed(deck)  # an impact deck is checked against its bed by the impact stage
     return deck, text
@@ -140,6 +141,25 @@ def refuse_static_load(deck: "Deck", stages: list) -> None:
         f"unstable near 2, so the run would blow up once the bed is pressed (exit 3). The automatic dt "
         f"only looks at collisions, not at the static load. Set time.safety <= "
         f"{_floor2(s * STATIC_DASHPOT_TARGET / num):.2g} (now {s:g}), or a lower gravity.g.")
+
+
+def refuse_periodic(deck: "Deck") -> None:
+    """A periodic side (box.periodic) on an edge too short for the nearest image: the neighbour list
+    holds its cells of at least 2 r_max + skin, and a pair must meet one image of the other grain,
+    so the edge must hold two such cells."""
+    if not deck.box.periodic:
+        return
+    rmax = deck.particles.r_max
+    reach = 2.0 * rmax + deck.neighbour.skin * rmax
+    L = deck.box.size
+    for a in deck.box.periodic:
+        k = "xy".index(a)
+        if L[k] < 2.0 * reach:
+            raise DeckError(
+                f"box.periodic = {list(deck.box.periodic)}: box.size[{k}] = {L[k]:g} m is too short for a periodic "
+                f"{a} side: it must hold two grain diameters plus the skin twice, 2 (2 r_max + neighbour.skin r_max) "
+                f"= {2.0 * reach:.4g} m (r_max = {rmax:g} m), so that a grain meets one image of another across "
+                f"the seam. Enlarge box.size[{k}] or drop {a!r} from box.periodic.")
 
 
 def refuse_unrunnable_bed(deck: "Deck") -> None:

@@ -124,7 +124,14 @@ def refuse_impact(deck, ip):
     from .check import _floor2, refuse_static_load, refuse_stiff_dashpots
     pr = deck.projectile
     L = deck.box.size
-    bed_box = bed_deck_data(Path(deck.impact.bed)).get("box", {}).get("size")
+    bed_deck = bed_deck_data(Path(deck.impact.bed)).get("box", {})
+    bed_box = bed_deck.get("size")
+    bed_per = sorted(bed_deck.get("periodic", []) if not isinstance(bed_deck.get("periodic"), str) else [bed_deck["periodic"]])
+    if sorted(deck.box.periodic) != bed_per:
+        raise DeckError(
+            f"box.periodic = {list(deck.box.periodic)} differs from the bed's sides, {bed_per}: the bed was "
+            f"settled against walls or across seams there, and its grains would start in another box. Remove "
+            f"box.periodic from the impact deck (it inherits the bed's box).")
     if bed_box is not None and not all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(L, bed_box)):
         raise DeckError(
             f"box.size = {list(L)} m differs from the box the bed was deposited in, {list(bed_box)} m: its "

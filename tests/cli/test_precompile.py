@@ -118,8 +118,9 @@ def test_python_copy_of_a_kernel_without_a_python_wrapper():
     dv, dw, acc = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 3))
     wslot, fdw, tdw, disp2 = np.full(n, -1, np.int32), np.zeros((1, 3)), np.zeros((1, 3)), np.zeros(n)
     v0, x0, w0 = vel.copy(), pos.copy(), omg.copy()
+    fp_, ip = np.zeros(K.NFP), np.zeros(K.NIP, np.int64)  # (no periodic axis)
     m = integrate(K.KICK_DRIFT, pos, vel, omg, dv, dw, frc, trq, invm, invI, xref, dt, True, False, wslot, fdw,
-                  tdw, acc, disp2)
+                  tdw, acc, disp2, fp_, ip)
     v1 = v0 + 0.5 * dt * invm[:, None] * frc
     assert np.allclose(vel, v1, rtol=1e-14, atol=0)
     assert np.allclose(omg, w0 + 0.5 * dt * invI[:, None] * trq, rtol=1e-14, atol=0)

@@ -19,9 +19,9 @@ LIMESTONE = dict(density=2500.0, youngs_modulus=2.0e10, poisson_ratio=0.25)
 def make_deck(*, material=GLASS, radius=0.01, count=2, box=(0.1, 0.1, 0.1), restitution=1.0,
               friction=0.0, damping="calibrated", walls=False, wall_restitution=0.0,
               wall_friction=0.5, g=0.0, lid=False, max_overlap=0.5, radius_spread=0.0,
-              skin=0.3, rolling=0.0, wall_rolling=None):
+              skin=0.3, rolling=0.0, wall_rolling=None, periodic=()):
     return validate({
-        "box": {"size": list(box), "lid": lid},
+        "box": dict({"size": list(box), "lid": lid}, **({"periodic": list(periodic)} if periodic else {})),
         "particles": {"radius": radius, "count": count, "material": "grain",
                       "radius_spread": radius_spread},
         "materials": {"grain": dict(material)},
