@@ -69,3 +69,36 @@ def test_neighbours_are_symmetric():
         for q in d.neighbours(r, 0.05):
             assert r in d.neighbours(q, 0.05)
     assert sorted(d.neighbours(4, 0.05)) == [0, 1, 2, 3, 5, 6, 7, 8]  # centre of 3 x 3: 8 (corners too)
+
+
+@pytest.mark.parametrize("P", [2, 4, 6])
+@pytest.mark.parametrize("periodic", [("x",), ("y",), ("x", "y")])
+def test_periodic_halo_matches_brute_force_with_images(P, periodic):
+    """box.periodic: a grain is near a brick when it or one of its images across the periodic
+    sides is within the width (brute force over the images), and the neighbours list holds its
+    owner; the end bricks of a periodic axis are neighbours."""
+    L = np.array([1.2, 0.8])
+    d = Decomposition((1.2, 0.8, 1.0), P, periodic)
+    pos = _points(3000, 2)
+    w = 0.07
+    own = d.owner(pos)
+    shifts = [(sx, sy) for sx in ((-1, 0, 1) if "x" in periodic else (0,)) for sy in ((-1, 0, 1) if "y" in periodic else (0,))]
+    for r in range(P):
+        x0, x1, y0, y1 = d.bounds(r)
+        gap = np.full(pos.shape[0], np.inf)
+        for sx, sy in shifts:
+            px, py = pos[:, 0] + sx * L[0], pos[:, 1] + sy * L[1]
+            gx = np.maximum(np.maximum(x0 - px, px - x1), 0.0)
+            gy = np.maximum(np.maximum(y0 - py, py - y1), 0.0)
+            if "x" not in periodic:  # the open outer sides (grains beyond the box belong to the end bricks)
+                gx = np.where((d.index(r)[0] == 0) & (px < x0) | (d.index(r)[0] == d.px - 1) & (px > x1), 0.0, gx)
+            if "y" not in periodic:
+                gy = np.where((d.index(r)[1] == 0) & (py < y0) | (d.index(r)[1] == d.py - 1) & (py > y1), 0.0, gy)
+            gap = np.minimum(gap, np.sqrt(gx * gx + gy * gy))
+        near = d.near(pos, r, w)
+        assert np.array_equal(near, gap < w)
+        assert set(own[near & (own != r)].tolist()) <= set(d.neighbours(r, w))
+        for q in d.neighbours(r, w):
+            assert r in d.neighbours(q, w)
+    if "x" in periodic and d.px > 2:
+        assert d.px - 1 in d.neighbours(0, w), "the two ends of a periodic axis meet"

@@ -126,3 +126,33 @@ def test_a_grain_crosses_the_seam_many_times_at_its_speed():
     wraps = int(np.sum(np.diff(xs) < 0))
     assert wraps == int((x0 + v * t) // BOX[0])
     assert float(sim.state.pos[0, 0]) == pytest.approx((x0 + v * t) % BOX[0], abs=1e-9)
+
+
+def _body_hit(shift, friction):
+    """A large body (the projectile's code path) closing on a grain; both shifted by `shift`, the
+    grain wrapped into the box (the body is not: it meets the grain's nearest image)."""
+    L = np.array(BOX)
+    c = 0.5 * L
+    g = (c + [1.2 * R, 0.2 * R, 0.1 * R] + shift) % [L[0], L[1], np.inf]
+    deck = make_deck(material=SOFT, radius=R, count=1, box=BOX, restitution=0.6, friction=friction,
+                     periodic=("x", "y"))
+    body = dict(pos=c + [-1.6 * R, 0.0, 0.0] + shift, vel=np.array([0.5, 0.0, 0.0]), radius=1.5 * R, material=0)
+    sim = make_simulation(deck, g[None, :], np.array([R]), vel=np.array([[-0.2, 0.0, 0.0]]), bodies=[body])
+    sim.set_dt(DT)
+    return sim
+
+
+@pytest.mark.parametrize("friction", [0.0, 0.5])
+def test_a_body_meets_a_grain_across_the_seam_as_in_the_middle(friction):
+    shift = np.array([0.5 * BOX[0] + 0.4 * R, 0.5 * BOX[1], 0.0])  # the seams between the body and the grain
+    mid, seam = _body_hit(np.zeros(3), friction), _body_hit(shift, friction)
+    assert seam.state.bpos[0, 0] > BOX[0] - 0.5 * R or seam.state.pos[0, 0] < 2 * R
+    for sim in (mid, seam):
+        sim.advance(2000)
+    em, es = mid.energies(), seam.energies()
+    assert em["dissipated_normal"] > 0 and em["body_contacts"] == 0, "they collided and parted"
+    assert es["dissipated_normal"] == pytest.approx(em["dissipated_normal"], rel=1e-9)
+    assert np.allclose(seam.state.vel, mid.state.vel, rtol=1e-9, atol=1e-12)
+    assert np.allclose(seam.state.bvel, mid.state.bvel, rtol=1e-9, atol=1e-12)
+    if friction:
+        assert np.allclose(seam.state.bomg, mid.state.bomg, rtol=1e-9, atol=1e-9)
