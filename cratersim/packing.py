@@ -10,6 +10,12 @@ deposit stage then relaxes under gravity at the contact law's own stiffness (sta
 
 Positions depend only on the radii, the box and the random numbers (keyed by seed and id), never
 on threads: the kernel is serial (384,000 grains in a few seconds).
+
+Periodic sides (box.periodic; `per`: bit 0 x, bit 1 y): there the grains are dropped anywhere
+across the period, meet the nearest image of every grain (every difference of two positions is
+taken the short way round), the side planes are not supports, the cells of that axis tile the
+period and wrap, and a grain at rest is wrapped into [0, L).  Without them every step is the
+walled one, to the bit.
 """
 from __future__ import annotations
 
@@ -40,11 +46,22 @@ def _plane(code, ri, Lx, Ly):
 
 
 @njit(cache=True)
-def _normal(code, px, py, pz, pos, ri, rad, Lx, Ly):
+def _img(d, L, per):
+    """A coordinate difference to its nearest image across the period L (per), for |d| < 3 L / 2."""
+    if per:
+        if d > 0.5 * L:
+            return d - L
+        if d < -0.5 * L:
+            return d + L
+    return d
+
+
+@njit(cache=True)
+def _normal(code, px, py, pz, pos, ri, rad, Lx, Ly, per=0):
     """Unit contact normal on the grain at p from support `code` (pointing into the grain)."""
     if code >= 0:
-        dx = px - pos[code, 0]
-        dy = py - pos[code, 1]
+        dx = _img(px - pos[code, 0], Lx, per & 1)
+        dy = _img(py - pos[code, 1], Ly, per & 2)
         dz = pz - pos[code, 2]
         d = math.sqrt(dx * dx + dy * dy + dz * dz)
         return dx / d, dy / d, dz / d
@@ -63,30 +80,55 @@ def _cell(x, cs, m):
 
 
 @njit(cache=True)
-def _insert(i, pos, cs, nx, ny, nz, head, nxt):
-    c = _cell(pos[i, 0], cs, nx) + nx * (_cell(pos[i, 1], cs, ny) + ny * _cell(pos[i, 2], cs, nz))
+def _ccell(x, cs, m, L, per):
+    """The cell of x along a horizontal axis: clamped (_cell), or on a periodic one the period's
+    own cells (width L / m) modulo m."""
+    if per:
+        return int(math.floor(x / (L / m))) % m
+    return _cell(x, cs, m)
+
+
+@njit(cache=True)
+def _span(c, w, m, per):
+    """The cells within w of cell c (their indices q % m for q in the range returned): clipped,
+    or wrapped on a periodic axis (all of them, once, where the axis has fewer than 2 w + 1)."""
+    if not per:
+        return max(c - w, 0), min(c + w + 1, m)
+    if m < 2 * w + 1:
+        return 0, m
+    return c - w, c + w + 1
+
+
+@njit(cache=True)
+def _insert(i, pos, cs, nx, ny, nz, head, nxt, Lx=0.0, Ly=0.0, per=0):
+    c = (_ccell(pos[i, 0], cs, nx, Lx, per & 1)
+         + nx * (_ccell(pos[i, 1], cs, ny, Ly, per & 2) + ny * _cell(pos[i, 2], cs, nz)))
     nxt[i] = head[c]
     head[c] = i
 
 
 @njit(cache=True)
-def _fall(px, py, pz, ri, pos, rad, cs, nx, ny, nz, head, nxt, rmax):
+def _fall(px, py, pz, ri, pos, rad, cs, nx, ny, nz, head, nxt, rmax, Lx=0.0, Ly=0.0, per=0):
     """Height to which a grain at (px, py, pz) falls, and what it lands on (index or FLOOR)."""
     top = pz + 1e-9 * ri  # (what touches it from above now does not stop a fall)
     best = ri
     what = FLOOR
-    cx = _cell(px, cs, nx)
-    cy = _cell(py, cs, ny)
+    cx = _ccell(px, cs, nx, Lx, per & 1)
+    cy = _ccell(py, cs, ny, Ly, per & 2)
+    y0, y1 = _span(cy, 1, ny, per & 2)
+    x0, x1 = _span(cx, 1, nx, per & 1)
     for cz in range(nz - 1, -1, -1):
         # nothing in this layer or below can hold the grain higher than best
         if what != FLOOR and (cz + 1) * cs + ri + rmax < best:
             break
-        for yy in range(max(cy - 1, 0), min(cy + 2, ny)):
-            for xx in range(max(cx - 1, 0), min(cx + 2, nx)):
+        for qy in range(y0, y1):
+            yy = qy % ny
+            for qx in range(x0, x1):
+                xx = qx % nx
                 j = head[xx + nx * (yy + ny * cz)]
                 while j >= 0:
-                    dx = px - pos[j, 0]
-                    dy = py - pos[j, 1]
+                    dx = _img(px - pos[j, 0], Lx, per & 1)
+                    dy = _img(py - pos[j, 1], Ly, per & 2)
                     D = ri + rad[j]
                     h2 = dx * dx + dy * dy
                     if h2 < D * D:
@@ -100,19 +142,21 @@ def _fall(px, py, pz, ri, pos, rad, cs, nx, ny, nz, head, nxt, rmax):
 
 @njit(cache=True)
 def _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz, head, nxt,
-                   s0, s1, leaving, Lx, Ly, tol):
+                   s0, s1, leaving, Lx, Ly, tol, per=0):
     """Along p(psi) = c0 + rho (cos psi e1 + sin psi e2), psi falling from psi0 to psi_end: the
     first psi at which the grain touches a sphere or a plane other than s0, s1 (psi, code).
     `leaving`, a support just let go, does not count where it touches at psi0 (the grain leaves it
     there), only if the path comes back into it."""
     best = psi_end
     what = NONE
-    cx = _cell(c0[0], cs, nx)
-    cy = _cell(c0[1], cs, ny)
+    cx = _ccell(c0[0], cs, nx, Lx, per & 1)
+    cy = _ccell(c0[1], cs, ny, Ly, per & 2)
     cz = _cell(c0[2], cs, nz)
     for code in range(FLOOR, Y1 - 1, -1):  # the planes FLOOR .. Y1
         if code == s0 or code == s1:
             continue
+        if ((code == X0 or code == X1) and (per & 1) != 0) or ((code == Y0 or code == Y1) and (per & 2) != 0):
+            continue  # no side plane on a periodic axis
         wx, wy, wz, hh = _plane(code, ri, Lx, Ly)
         a = rho * (e1[0] * wx + e1[1] * wy + e1[2] * wz)
         b = rho * (e2[0] * wx + e2[1] * wy + e2[2] * wz)
@@ -121,14 +165,18 @@ def _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz,
         if r > best:
             best = r
             what = code
+    y0, y1 = _span(cy, 2, ny, per & 2)
+    x0, x1 = _span(cx, 2, nx, per & 1)
     for zz in range(max(cz - 2, 0), min(cz + 3, nz)):
-        for yy in range(max(cy - 2, 0), min(cy + 3, ny)):
-            for xx in range(max(cx - 2, 0), min(cx + 3, nx)):
+        for qy in range(y0, y1):
+            yy = qy % ny
+            for qx in range(x0, x1):
+                xx = qx % nx
                 k = head[xx + nx * (yy + ny * zz)]
                 while k >= 0:
                     if k != s0 and k != s1:
-                        dx = c0[0] - pos[k, 0]
-                        dy = c0[1] - pos[k, 1]
+                        dx = _img(c0[0] - pos[k, 0], Lx, per & 1)
+                        dy = _img(c0[1] - pos[k, 1], Ly, per & 2)
                         dz = c0[2] - pos[k, 2]
                         D = ri + rad[k]
                         d2 = dx * dx + dy * dy + dz * dz
@@ -216,8 +264,9 @@ def _weights3(N):
 
 
 @njit(cache=True)
-def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
-    """Drop grains 0..n-1 at (r + ux (Lx - 2r), r + uy (Ly - 2r)) and let each roll to rest.
+def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats, per=0):
+    """Drop grains 0..n-1 at (r + ux (Lx - 2r), r + uy (Ly - 2r)) (on a periodic axis: ux Lx, uy Ly)
+    and let each roll to rest.
 
     ua: a random angle per grain, for the direction off a grain it lands on dead centre.
     cs, nz: the cell grid (cs >= the largest diameter; the top layer takes what is above).
@@ -245,8 +294,8 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
     top = 0.0
     for i in range(n):
         ri = rad[i]
-        px = ri + ux[i] * (Lx - 2.0 * ri)
-        py = ri + uy[i] * (Ly - 2.0 * ri)
+        px = ux[i] * Lx if per & 1 else ri + ux[i] * (Lx - 2.0 * ri)
+        py = uy[i] * Ly if per & 2 else ri + uy[i] * (Ly - 2.0 * ri)
         pz = np.inf  # dropped from above everything
         ns = 0  # supports held
         leaving = NONE  # the support just let go
@@ -255,7 +304,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
         for it in range(MAX_MOVES):
             moves += 1
             if falling:
-                pz, what = _fall(px, py, pz, ri, pos, rad, cs, nx, ny, nz, head, nxt, rmax)
+                pz, what = _fall(px, py, pz, ri, pos, rad, cs, nx, ny, nz, head, nxt, rmax, Lx, Ly, per)
                 if what == FLOOR:
                     done = True
                     break
@@ -267,7 +316,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 continue
             if ns == 3:
                 for a in range(3):
-                    nx_, ny_, nz_ = _normal(sup[a], px, py, pz, pos, ri, rad, Lx, Ly)
+                    nx_, ny_, nz_ = _normal(sup[a], px, py, pz, pos, ri, rad, Lx, Ly, per)
                     N[a, 0] = nx_
                     N[a, 1] = ny_
                     N[a, 2] = nz_
@@ -299,8 +348,8 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                     # two walls (a corner): slide down it
                     falling = True
                     continue
-                n1x, n1y, n1z = _normal(s0, px, py, pz, pos, ri, rad, Lx, Ly)
-                n2x, n2y, n2z = _normal(s1, px, py, pz, pos, ri, rad, Lx, Ly)
+                n1x, n1y, n1z = _normal(s0, px, py, pz, pos, ri, rad, Lx, Ly, per)
+                n2x, n2y, n2z = _normal(s1, px, py, pz, pos, ri, rad, Lx, Ly, per)
                 wa, wb = _weights2(n1x, n1y, n1z, n2x, n2y, n2z)
                 if wa < 0.0 or wb < 0.0:
                     # one contact pulls: keep the other (the one with the larger weight)
@@ -327,8 +376,8 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 else:
                     Dj = ri + rad[s0]
                     Dk = ri + rad[s1]
-                    ax = pos[s1, 0] - pos[s0, 0]
-                    ay = pos[s1, 1] - pos[s0, 1]
+                    ax = _img(pos[s1, 0] - pos[s0, 0], Lx, per & 1)
+                    ay = _img(pos[s1, 1] - pos[s0, 1], Ly, per & 2)
                     az = pos[s1, 2] - pos[s0, 2]
                     L = math.sqrt(ax * ax + ay * ay + az * az)
                     ax /= L
@@ -362,8 +411,8 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 e1[0] = gx / gl
                 e1[1] = gy / gl
                 e1[2] = gz / gl
-                qx = px - c0[0]
-                qy = py - c0[1]
+                qx = _img(px - c0[0], Lx, per & 1)
+                qy = _img(py - c0[1], Ly, per & 2)
                 qz = pz - c0[2]
                 q1 = qx * e1[0] + qy * e1[1] + qz * e1[2]
                 rx = qx - q1 * e1[0]
@@ -386,7 +435,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 psi_end = math.acos(min(1.0, max(-1.0, bmin / e1[2]))) if bmin > -np.inf else 0.0
                 if psi_end < psi0:
                     psi, what = _first_contact(c0, e1, e2, rho, psi0, psi_end, ri, pos, rad, cs, nx, ny, nz,
-                                               head, nxt, s0, s1, leaving, Lx, Ly, tol)
+                                               head, nxt, s0, s1, leaving, Lx, Ly, tol, per)
                 else:
                     psi, what = psi0, NONE
                 px = c0[0] + rho * (math.cos(psi) * e1[0] + math.sin(psi) * e2[0])
@@ -418,8 +467,8 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
                 falling = True  # a side wall alone holds nothing up
                 continue
             D = ri + rad[s0]
-            qx = px - pos[s0, 0]
-            qy = py - pos[s0, 1]
+            qx = _img(px - pos[s0, 0], Lx, per & 1)
+            qy = _img(py - pos[s0, 1], Ly, per & 2)
             qz = pz - pos[s0, 2]
             hl = math.sqrt(qx * qx + qy * qy)
             if qz <= 0.0:
@@ -440,7 +489,7 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
             e2[2] = 0.0
             psi0 = math.atan2(hl, -qz)
             psi, what = _first_contact(c0, e1, e2, D, psi0, 0.5 * math.pi, ri, pos, rad, cs, nx, ny, nz,
-                                       head, nxt, s0, NONE, leaving, Lx, Ly, tol)
+                                       head, nxt, s0, NONE, leaving, Lx, Ly, tol, per)
             px = c0[0] + D * (math.cos(psi) * e1[0] + math.sin(psi) * e2[0])
             py = c0[1] + D * (math.cos(psi) * e1[1] + math.sin(psi) * e2[1])
             pz = c0[2] + D * (math.cos(psi) * e1[2] + math.sin(psi) * e2[2])
@@ -458,13 +507,13 @@ def sequential_pack(rad, Lx, Ly, ux, uy, ua, cs, nz, pos, stats):
             leaving = NONE
         if not done:
             stuck += 1
-        # keep it inside the box (round-off at the walls)
-        px = min(max(px, ri), Lx - ri)
-        py = min(max(py, ri), Ly - ri)
+        # keep it inside the box (round-off at the walls; across a periodic side: wrapped)
+        px = px % Lx if per & 1 else min(max(px, ri), Lx - ri)
+        py = py % Ly if per & 2 else min(max(py, ri), Ly - ri)
         pos[i, 0] = px
         pos[i, 1] = py
         pos[i, 2] = max(pz, ri)
-        _insert(i, pos, cs, nx, ny, nz, head, nxt)
+        _insert(i, pos, cs, nx, ny, nz, head, nxt, Lx, Ly, per)
         top = max(top, pos[i, 2] + ri)
     stats[0] = stuck
     stats[1] = top
@@ -490,8 +539,9 @@ def sequential_positions(deck, n: int, radii: np.ndarray) -> tuple[np.ndarray, d
     nz = max(1, int(height / cs))
     pos = np.zeros((n, 3))
     stats = np.zeros(3)
+    per = (1 if "x" in deck.box.periodic else 0) | (2 if "y" in deck.box.periodic else 0)
     sequential_pack(np.ascontiguousarray(radii, dtype=np.float64), float(L[0]), float(L[1]), ux, uy, ua, cs, nz,
-                    pos, stats)
+                    pos, stats, per)
     top = float(stats[1])
     if deck.box.lid and top > L[2]:
         raise DeckError(f"box.size {L}: the {n} grains, stacked by deposit.method = \"sequential\", reach "

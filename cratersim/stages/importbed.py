@@ -139,6 +139,8 @@ def check_placement(g, pos, deck, frame: str):
                  ("the wall y = 0", pos[:, 1]), (f"the wall y = {L[1]:g}", L[1] - pos[:, 1])]
         if deck.box.lid:
             walls.append((f"the lid z = {L[2]:g}", L[2] - pos[:, 2]))
+        # (no walls on the periodic sides, box.periodic)
+        walls = [w for w in walls if not any(f"{a} =" in w[0] for a in deck.box.periodic)]
         for name, gap in walls:
             ov = (r - gap) / r
             i = int(np.argmax(ov))

@@ -57,7 +57,7 @@ def test_periodic_checkpoint_of_two_ranks_restarts_on_one(tmp_path):
     (tmp_path / "bed.toml").write_text(_deck('["x", "y"]'))
     r = run(CLI + ["deposit", "bed.toml", "-o", "full.h5", "-q"], 1, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-    r = run(CLI + ["deposit", "bed.toml", "-o", "part.h5", "-q", "--until", "0.005"], 2, tmp_path)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "part.h5", "-q", "--until", "0.001"], 2, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     r = run(CLI + ["restart", "part.h5.ckpt", "-q"], 1, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
