@@ -68,6 +68,14 @@ class Simulation:
         ny = max(1, int(L[1] // cell_size))
         nz = max(1, int(grid_top // cell_size))
         self.grid = (nx, ny, nz)
+        for a in deck.box.periodic:
+            k = "xy".index(a)
+            if self.grid[k] < 2:
+                from .errors import DeckError
+                raise DeckError(
+                    f"box.periodic = {list(deck.box.periodic)}: box.size[{k}] = {L[k]:g} m holds {self.grid[k]} cell of "
+                    f"the neighbour list ({cell_size:.4g} m: 2 r_max + skin of these grains); a periodic side needs "
+                    f"two, so that a grain meets one image of another. Enlarge box.size[{k}] or drop {a!r}.")
         self.state = State(n, nb, tangent, nx * ny * nz, roll=roll)
         self.fp = np.zeros(K.NFP)
         self.ip = np.zeros(K.NIP, np.int64)

@@ -179,3 +179,12 @@ def test_bitwise_identical_on_one_and_two_threads(periodic):
         assert np.array_equal(s1.by_id(name), s2.by_id(name)), name
     for k in ("total", "elastic_tangential", "dissipated_normal", "dissipated_wall"):
         assert e1[k] == e2[k], k
+
+
+def test_a_periodic_edge_of_one_cell_is_refused():
+    """Below two cells a grain could meet two images of another: the Simulation refuses (exit 2),
+    naming box.periodic (stages.check refuses the deck before, from its largest radius)."""
+    from cratersim.errors import DeckError
+    deck = make_deck(material=SOFT, radius=R, count=2, box=(0.0045, 0.01, 0.01), periodic=("x",))
+    with pytest.raises(DeckError, match=r"box.periodic.*box.size\[0\]"):
+        make_simulation(deck, np.array([[1e-3, 3e-3, 3e-3], [3e-3, 6e-3, 3e-3]]), np.full(2, R))
