@@ -53,12 +53,47 @@ def _seam_contacts(path, axes):
     return int(np.sum(touch & across))
 
 
-def test_periodic_checkpoint_of_two_ranks_restarts_on_one(tmp_path):
+@pytest.mark.parametrize("first,second", [(2, 1), (1, 2)])
+def test_periodic_checkpoint_restarts_on_another_rank_count(first, second, tmp_path):
     (tmp_path / "bed.toml").write_text(_deck('["x", "y"]'))
     r = run(CLI + ["deposit", "bed.toml", "-o", "full.h5", "-q"], 1, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-    r = run(CLI + ["deposit", "bed.toml", "-o", "part.h5", "-q", "--until", "0.001"], 2, tmp_path)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "part.h5", "-q", "--until", "0.001"], first, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
-    r = run(CLI + ["restart", "part.h5.ckpt", "-q"], 1, tmp_path)
+    r = run(CLI + ["restart", "part.h5.ckpt", "-q"], second, tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
     assert_same_files(tmp_path / "full.h5", Path(tmp_path / "part.h5"))
+
+
+IMPACT = """
+[impact]
+bed = "bed.h5"
+[materials.projectile]
+density = 2700.0
+youngs_modulus = 7.0e10
+poisson_ratio = 0.33
+[projectile]
+radius = 1.5e-3
+velocity = 5.0
+[time]
+end = 0.003
+[output]
+interval = 0.001
+checkpoint_wall = 0
+[parallel]
+reproducible = true
+"""
+
+
+def test_periodic_impact_on_one_and_two_ranks_writes_the_same_file(tmp_path):
+    """The projectile's contacts summed over the ranks (x periodic: the slabs meet across the seam)."""
+    (tmp_path / "bed.toml").write_text(_deck('["x"]'))
+    (tmp_path / "impact.toml").write_text(IMPACT)
+    r = run(CLI + ["deposit", "bed.toml", "-o", "bed.h5", "-q"], 1, tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    for ranks, name in ((1, "one.h5"), (2, "two.h5")):
+        r = run(CLI + ["impact", "impact.toml", "-o", name, "-q"], ranks, tmp_path)
+        assert r.returncode == 0, r.stdout + r.stderr
+    with h5py.File(tmp_path / "two.h5") as f:
+        assert np.max(np.abs(f["projectile/force"][...])) > 0, "the projectile hit the bed"
+    assert_same_files(tmp_path / "one.h5", tmp_path / "two.h5")
