@@ -45,6 +45,19 @@ def cohesion(deck, tables: Tables) -> bool:
                 or (deck.walls.enabled and np.any(tables.alphw[:, K.ALPHA_GAMMA] > 0)))
 
 
+def wall_mask(deck) -> int:
+    """ip[IP_WALLS]: the enabled walls' bits (floor, sides, lid), less the sides of the periodic axes,
+    and those axes' bits (kernels.PERIODIC_X, PERIODIC_Y; box.periodic)."""
+    mask = 0
+    if deck.walls.enabled:
+        mask = 0b11111 | (0b100000 if deck.box.lid else 0)
+    for a in deck.box.periodic:
+        ax = "xy".index(a)
+        mask &= ~(0b11 << (2 * ax))
+        mask |= K.PERIODIC_X << ax
+    return mask
+
+
 class Simulation:
     """Grains (+ large bodies) in a box, advanced by compiled kernels in chunks of steps."""
 
@@ -65,6 +78,14 @@ class Simulation:
         ny = max(1, int(L[1] // cell_size))
         nz = max(1, int(grid_top // cell_size))
         self.grid = (nx, ny, nz)
+        for a in deck.box.periodic:
+            k = "xy".index(a)
+            if self.grid[k] < 2:
+                from .errors import DeckError
+                raise DeckError(
+                    f"box.periodic = {list(deck.box.periodic)}: box.size[{k}] = {L[k]:g} m holds {self.grid[k]} cell of "
+                    f"the neighbour list ({cell_size:.4g} m: 2 r_max + skin of these grains); a periodic side needs "
+                    f"two, so that a grain meets one image of another. Enlarge box.size[{k}] or drop {a!r}.")
         self.state = State(n, nb, tangent, nx * ny * nz, roll=roll, coh=coh)
         self.fp = np.zeros(K.NFP)
         self.ip = np.zeros(K.NIP, np.int64)
@@ -78,10 +99,7 @@ class Simulation:
         self.ip[K.IP_NX:K.IP_NZ + 1] = self.grid
         self.ip[K.IP_FRICTION] = friction_code(tangent, tables.cap, roll, coh)
         self.ip[K.IP_GRAVITY] = int(deck.gravity.g > 0)
-        mask = 0
-        if deck.walls.enabled:
-            mask = 0b11111 | (0b100000 if deck.box.lid else 0)
-        self.ip[K.IP_WALLS] = mask
+        self.ip[K.IP_WALLS] = wall_mask(deck)
         self.ip[K.IP_REBUILD] = 1
         self.info = np.zeros(2)
         self.step = 0
@@ -292,7 +310,7 @@ class Simulation:
     def contacts_per_grain(self) -> np.ndarray:
         s = self.state
         c = np.zeros(s.n, np.int64)
-        K.contacts_per_grain(s.pos, s.rad, s.nstart, s.nj, c)
+        K.contacts_per_grain(s.pos, s.rad, s.nstart, s.nj, c, self.fp, self.ip)
         out = np.empty_like(c)
         out[s.pid] = c
         return out

@@ -217,7 +217,7 @@ class Engine:
         self.tangent = g.tangent
         self.roll = g.roll
         self.coh = g.coh
-        self.dec = Decomposition(sim.deck.box.size, comm.size)
+        self.dec = Decomposition(sim.deck.box.size, comm.size, sim.deck.box.periodic)
         self.rank = comm.rank
         self.fp = sim.fp.copy()
         self.ip = sim.ip.copy()

@@ -32,7 +32,7 @@ from ..scene import make_simulation
 from ..solver import Simulation
 from ..state import copy_history
 from ..parallel.comm import is_writer
-from .common import Runner
+from .common import Runner, wall_time
 
 
 def _bed_info(path):
@@ -125,7 +125,14 @@ def refuse_impact(deck, ip):
     from .check import _floor2, refuse_static_load, refuse_stiff_dashpots
     pr = deck.projectile
     L = deck.box.size
-    bed_box = bed_deck_data(Path(deck.impact.bed)).get("box", {}).get("size")
+    bed_deck = bed_deck_data(Path(deck.impact.bed)).get("box", {})
+    bed_box = bed_deck.get("size")
+    bed_per = sorted(bed_deck.get("periodic", []) if not isinstance(bed_deck.get("periodic"), str) else [bed_deck["periodic"]])
+    if sorted(deck.box.periodic) != bed_per:
+        raise DeckError(
+            f"box.periodic = {list(deck.box.periodic)} differs from the bed's sides, {bed_per}: the bed was "
+            f"settled against walls or across seams there, and its grains would start in another box. Remove "
+            f"box.periodic from the impact deck (it inherits the bed's box).")
     if bed_box is not None and not all(math.isclose(a, b, rel_tol=1e-9) for a, b in zip(L, bed_box)):
         raise DeckError(
             f"box.size = {list(L)} m differs from the box the bed was deposited in, {list(bed_box)} m: its "
@@ -386,7 +393,7 @@ def _continue(sim, out, progress, deck, deck_text, out_path, console, until, ej,
     err = float((tot[-1] - tot[0]) / ke0) if len(tot) else float("nan")
     g2 = out.f.require_group("state")
     save_state(g2, sim)
-    wall = _time.time() - progress.get("wall_start", _time.time())
+    wall = wall_time(progress)
     out.attrs(None, complete=True, wall_time=wall, steps=sim.step, final_time=sim.time, energy_error=err)
     nej = int(np.sum(~np.isnan(ej["launch_time"])))
     pg = out.f["projectile"] if "projectile" in out.f else {}

@@ -20,9 +20,9 @@ def make_deck(*, material=GLASS, radius=0.01, count=2, box=(0.1, 0.1, 0.1), rest
               friction=0.0, damping="calibrated", walls=False, wall_restitution=0.0,
               wall_friction=0.5, g=0.0, lid=False, max_overlap=0.5, radius_spread=0.0,
               skin=0.3, rolling=0.0, wall_rolling=None, surface_energy=0.0, wall_surface_energy=None,
-              friction_cap="elastic"):
+              friction_cap="elastic", periodic=()):
     return validate({
-        "box": {"size": list(box), "lid": lid},
+        "box": dict({"size": list(box), "lid": lid}, **({"periodic": list(periodic)} if periodic else {})),
         "particles": {"radius": radius, "count": count, "material": "grain",
                       "radius_spread": radius_spread},
         "materials": {"grain": dict(material)},
